@@ -207,6 +207,12 @@ class Controller:
                                                x_p0)
         if status != 0:
             raise RuntimeError(f"hydrosmc_init returned {status}")
+        self.cycle = 0          #: the cycle counter the next step sends unless given one
+
+    @property
+    def memory(self):
+        """The ``hydrosmc_controller`` struct itself (ctypes; its bookkeeping fields by name)."""
+        return self._ctl
 
     def _params_struct(self, gains):
         params = self._lib.wrapper_types["params"]()
@@ -237,14 +243,21 @@ class Controller:
         s = self._ctl.state
         return np.array([getattr(s, n) for n, _ in s._fields_])
 
-    def step(self, meas, ref, modes) -> tuple[int, dict]:
-        """One ``hydrosmc_step``; returns (return code, outputs incl. ``status``)."""
-        fields = [n for n, _ in self._input._fields_]
+    def step(self, meas, ref, modes, cycle: int | None = None) -> tuple[int, dict]:
+        """One ``hydrosmc_step``; returns (return code, outputs incl. ``enable``, ``status``).
+
+        ``cycle`` is the PLC's cycle counter (default: one more than the last
+        step's, i.e. no missed cycle).
+        """
+        fields = [n for n, kind in self._input._fields_]
         readings = (*meas, *ref)
         for name, value in zip(fields[:len(readings)], readings, strict=True):
             setattr(self._input, name, float(value))
-        for name, value in zip(fields[len(meas) + len(ref):], modes, strict=True):
+        flags = [n for n in fields[len(readings):] if n != "cycle"]
+        for name, value in zip(flags, modes, strict=True):
             setattr(self._input, name, int(value))
+        self.cycle = (self.cycle + 1 if cycle is None else int(cycle)) % (1 << 32)
+        self._input.cycle = self.cycle
         code = self._lib.wrapper.hydrosmc_step(ctypes.byref(self._ctl), ctypes.byref(self._input),
                                                ctypes.byref(self._output))
         return code, {n: getattr(self._output, n) for n, _ in self._output._fields_}

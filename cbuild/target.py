@@ -109,7 +109,7 @@ def _reals_and_flags(manifest: dict):
     layouts = struct_layouts([o["name"] for o in manifest["functions"]["controller_step"]
                               ["outputs"]])
     reals = [n for n, kind in layouts.input if kind == "real"]
-    flags = [n for n, kind in layouts.input if kind != "real"]
+    flags = [n for n, kind in layouts.input if kind == "int"]
     return layouts, reals, flags
 
 
@@ -138,6 +138,8 @@ def render_replay(manifest: dict) -> str:
     _, reals, flags = _reals_and_flags(manifest)
     read = [f"    inputs[k].{n} = (hydrosmc_real) r[{i}];" for i, n in enumerate(reals)]
     read += [f"    inputs[k].{n} = (int32_t) (raw[{1 + i}] > 0.5);" for i, n in enumerate(flags)]
+    read += [f"    inputs[k].{n} = (uint32_t) k;" for n, kind in _reals_and_flags(manifest)[0].input
+             if kind == "uint32"]      # the cycle counter: one row per cycle
     writers = {"real": "put_real", "uint32": "put_u32", "int": "put_i32"}
     write = []
     for name, kind in record_fields(manifest):

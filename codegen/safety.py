@@ -1,10 +1,11 @@
 """Safety definitions of the PLC wrapper: status bits, return codes, limits, input checks.
 
-Everything the hand-written guards in ``templates/hydrosmc.c.in`` compare
-against is derived here from the parameter file (:class:`SafetyLimits`), and
-the status bits and return codes are defined once (:data:`STATUS_BITS`,
-:data:`RETURN_CODES`) for the C header and for the Python tests. The
-reasoning behind every limit is in ``docs/safety.md``.
+Everything the hand-written guards in ``templates/hydrosmc*.c.in`` compare
+against is derived from the parameter file in :mod:`codegen.limits`
+(:class:`SafetyLimits`); the status bits, their reactions and recoveries and
+the return codes are defined once here (:data:`STATUS_BITS`,
+:data:`REACTIONS`, :data:`RETURN_CODES`) for the C header, the Python tests
+and the docs' table. The reasoning behind every limit is in ``docs/safety.md``.
 
 :func:`check_codegen_inputs` refuses a parameter set that would give a
 controller whose guards or observer gains contradict the design, with a
@@ -13,7 +14,7 @@ message that names the parameter-file key.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, fields
 
 import casadi as ca
 import numpy as np
@@ -21,6 +22,13 @@ import numpy as np
 from design import numeric_range
 from design.hosm_observer import load_lipschitz_bound
 from design.parameters import ParameterError, Params, schema_keys
+
+from .limits import (  # noqa: F401  (re-exported: the bounds' one home is codegen.limits)
+    FORCE_LIMIT_FRACTION,
+    SafetyLimits,
+    safety_limits,
+    state_bounds,
+)
 
 #: Return codes of hydrosmc_init / hydrosmc_set_params / hydrosmc_step: name -> (value, meaning).
 RETURN_CODES = {
@@ -35,188 +43,93 @@ RETURN_CODES = {
 
 #: Status word bits: name -> (bit, kind, meaning). ``fault`` bits replace u by
 #: HYDROSMC_SAFE_U (and make hydrosmc_step return HYDROSMC_ERR_FAULT or another
-#: error); ``info`` bits only report.
+#: error); ``warning`` bits mean the controller acts on something it limited
+#: (return HYDROSMC_OK); ``info`` bits only report. Bits 0..7: the controller,
+#: 8..15: sensors and the model, 16..23: parameters, 24..31: timing.
 STATUS_BITS = {
     "SATURATED": (0, "info", "|u_unsat| > 1 or not finite, u clipped to [-1, 1]"),
     "NOT_INITIALIZED": (1, "fault", "step called before a successful hydrosmc_init"),
     "EVALUATION": (2, "fault", "NULL argument or a generated function returned an error"),
-    "REFERENCE": (3, "fault", "x_d, dx_d or ddx_d not finite or outside its limits"),
+    "REFERENCE": (3, "fault", "reference refused (not finite, too fast, a jump, outside the "
+                  "soft limits or unable to stop inside them): the piston is held where it is"),
     "NUMERIC": (4, "fault", "the generated step gave a non-finite result; memory kept"),
     "STATE_LIMITED": (5, "info", "an observer or filter state was clamped to its bound"),
     "FORCE_LIMIT": (6, "info", "measured hydraulic force within 5 % of what supply allows"),
     "MEMORY": (7, "fault", "controller memory was not finite or out of its bounds"),
     "SENSOR_NOT_FINITE": (8, "fault", "x_p, p_A or p_B is NaN or infinite"),
-    "POSITION_RANGE": (9, "fault", "x_p not finite or outside the stroke band"),
+    "POSITION_RANGE": (9, "fault", "x_p at or beyond a rail of its transducer (wire break, "
+                       "short) or not finite"),
     "PRESSURE_A_RANGE": (10, "fault", "p_A not finite or outside the valid pressure band"),
     "PRESSURE_B_RANGE": (11, "fault", "p_B not finite or outside the valid pressure band"),
-    "POSITION_JUMP": (12, "fault", "|z_0 - x_p| above the largest one-sample motion"),
-    "POSITION_FROZEN": (13, "fault", "x_p unchanged while the valve passed oil for more travel "
-                        "than the jump bound"),
+    "POSITION_JUMP": (12, "fault", "|z_0 - x_p| above the largest one-sample motion, or the "
+                      "reading after a fault is not where the held piston was"),
+    "MASS_BALANCE_A": (13, "fault", "chamber A's oil balance (valve flow from u, motion, "
+                       "compression) violated beyond noise and tolerances"),
     "RECOVERING": (14, "fault", "signals valid again, waiting for the recovery samples"),
+    "MASS_BALANCE_B": (15, "fault", "chamber B's oil balance violated beyond noise and "
+                       "tolerances"),
     "PARAMS_REJECTED": (16, "info", "the last parameter set was refused; previous set in use"),
     "PARAMS_INVALID": (17, "fault", "the active parameters (ctl->params) fail the check"),
+    "TIMING": (24, "fault", "the cycle counter did not advance by one (a missed, late or "
+               "repeated cycle) and the gap cannot be bridged"),
+    "CYCLE_BRIDGED": (25, "warning", "one missed cycle: the controller stepped over both samples "
+                      "(the elapsed time) with the readings interpolated"),
 }
 
-#: Faults after which the observer is re-initialized and the recovery count
-#: restarts (everything except a bad reference, which does not touch the
-#: observer: it keeps running and u is safe for that sample only).
-LATCHING_FAULTS = ("NUMERIC", "MEMORY", "SENSOR_NOT_FINITE", "POSITION_RANGE",
-                   "PRESSURE_A_RANGE", "PRESSURE_B_RANGE", "POSITION_JUMP",
-                   "POSITION_FROZEN", "PARAMS_INVALID")
+#: The reaction and the recovery of every non-info bit (the one table of
+#: docs/safety.md and the README): name -> (reaction, recovery). Reactions:
+#: ``shut_off`` u = 0 and enable = 0 (the load-holding valve closes), ``hold``
+#: u = 0 with enable = 1 (the zero-lapped valve locks the chambers; the
+#: observer and the mass balances keep running), ``bridge`` two steps over
+#: the elapsed time (a warning: the controller's own u).
+#: Recoveries: ``init`` latched until hydrosmc_init (the fault cannot be seen
+#: to have gone: while the piston is held every model check is satisfied),
+#: ``samples`` by itself once RECOVERY_SAMPLES consecutive samples are valid
+#: (the condition is visible in every sample it is present; the observer
+#: restarts at the reading), ``reference`` once a valid reference within the
+#: jump bound of the held position arrives, ``set_params`` after a valid
+#: hydrosmc_set_params or hydrosmc_init, ``next`` on the next sample.
+REACTIONS = {
+    "NOT_INITIALIZED": ("shut_off", "init"),
+    "EVALUATION": ("shut_off", "next"),
+    "REFERENCE": ("hold", "reference"),
+    "NUMERIC": ("shut_off", "samples"),
+    "MEMORY": ("shut_off", "samples"),
+    "SENSOR_NOT_FINITE": ("shut_off", "samples"),
+    "POSITION_RANGE": ("shut_off", "samples"),
+    "PRESSURE_A_RANGE": ("shut_off", "samples"),
+    "PRESSURE_B_RANGE": ("shut_off", "samples"),
+    "POSITION_JUMP": ("shut_off", "init"),
+    "MASS_BALANCE_A": ("shut_off", "init"),
+    "MASS_BALANCE_B": ("shut_off", "init"),
+    "RECOVERING": ("hold", "samples"),
+    "PARAMS_INVALID": ("shut_off", "set_params"),
+    "TIMING": ("shut_off", "samples"),
+    "CYCLE_BRIDGED": ("bridge", "next"),
+}
+
+#: Faults after which the observer restarts at the reading and the recovery
+#: count starts again (REACTIONS: "samples").
+RESTART_FAULTS = tuple(n for n, (_, recovery) in REACTIONS.items() if recovery == "samples"
+                       and n != "RECOVERING")
+#: Faults that latch until hydrosmc_init (REACTIONS: "init", except NOT_INITIALIZED).
+LATCHED_FAULTS = tuple(n for n, (_, recovery) in REACTIONS.items() if recovery == "init"
+                       and n != "NOT_INITIALIZED")
+#: Faults that drop the drive enable (REACTIONS: "shut_off").
+SHUTOFF_FAULTS = tuple(n for n, (reaction, _) in REACTIONS.items() if reaction == "shut_off")
 
 #: Valve command on every fault: spool centred (see docs/safety.md).
 SAFE_U = 0.0
-
-# --- tolerances of the guards (the only numbers of their own; docs/safety.md) ---
-#: Position band beyond [0, stroke] still accepted [fraction of the stroke]:
-#: potentiometer offset and the end stops' deflection.
-POSITION_TOLERANCE = 0.01
-#: Pressure accepted below tank [fraction of the sensor range]: transducer offset.
-PRESSURE_TOLERANCE_LOW = 0.02
-#: Pressure accepted above supply [fraction of the sensor range]: relief-valve
-#: overshoot and the pressure peak of stopping the moving mass.
-PRESSURE_TOLERANCE_HIGH = 0.10
-#: Pressure accepted above the sensor's full scale [fraction of the range].
-PRESSURE_TOLERANCE_FULL_SCALE = 0.02
-#: Reference, z_2, z_3 bounds and the jump threshold: this factor times the physical limit.
-BOUND_MARGIN = 2.0
-#: |z_1| bound in units of the fastest valve-driven speed. Wider than the
-#: others: from the design's start-up state (z_2 = 0) under a held load the
-#: observer's velocity overshoots to 6.1 m/s = 7.2 x that speed at 1.1 kN
-#: (docs/safety.md), and the bound must never alter a run the design handles.
-VELOCITY_STATE_FACTOR = 20.0
-#: POSITION_JUMP is armed after the residual stayed within jump_bound this
-#: many consecutive samples (the observer has converged after init/restart) ...
-JUMP_ARM_SAMPLES = 20
-#: ... before that, only a residual above this fraction of the stroke is a jump.
-START_RESIDUAL_FRACTION = 0.1
-#: FORCE_LIMIT when |F_L| exceeds this fraction of the supply-limited force.
-FORCE_LIMIT_FRACTION = 0.95
-#: Consecutive valid samples with u = SAFE_U after a latching fault.
+#: Consecutive valid samples with u = SAFE_U (and the shut-off valve open
+#: again) after a fault that recovers by itself (REACTIONS: "samples").
 RECOVERY_SAMPLES = 20
-#: Servo-valve lag the oil balance of POSITION_FROZEN allows for [s]: the
-#: command leads the spool, so the commanded flow leads the real one by up
-#: to this much (a full reversal counts twice). The design's valve model is
-#: static; 5 ms covers valves whose -90 deg point is above ~50 Hz (the
-#: simulator's 80 Hz / 0.7 valve lags 2 zeta / omega_n = 2.8 ms).
-VALVE_LAG_ALLOWANCE = 5e-3
 #: Largest run-time parameter accepted (every gain, nu, F_c0).
 PARAMETER_LIMIT = 1e12
 #: Headroom the compiled-in defaults must leave below PARAMETER_LIMIT.
 DEFAULT_HEADROOM = 1e3
-
-
-@dataclass(frozen=True)
-class SafetyLimits:
-    """Every bound the wrapper's guards use, in SI, derived from :class:`Params`.
-
-    Attributes
-    ----------
-    position_min, position_max : float
-        Valid x_p and x_d [m]: the stroke widened by POSITION_TOLERANCE.
-    pressure_min, pressure_max : float
-        Valid p_A, p_B [Pa]: tank minus 2 % of the range up to the smaller of
-        supply plus 10 % of the range and the full scale plus 2 %.
-    max_speed : float
-        Fastest valve-driven piston speed, retracting with the whole supply
-        drop across the B edge: c_v sqrt(p_s - p_t) / (alpha A_k) [m/s].
-    velocity_bound : float
-        |z_1|, |filter_v_prev| bound: VELOCITY_STATE_FACTOR * max_speed [m/s].
-    reference_speed : float
-        |dx_d| limit: BOUND_MARGIN * max_speed [m/s].
-    acceleration_bound : float
-        |z_2| and |ddx_d| limit: BOUND_MARGIN * A_k * p_range / m_k [m/s^2],
-        twice the largest hydraulic force the sensors can measure on the mass.
-    jerk_bound : float
-        |z_3| limit: omega_b * acceleration_bound [m/s^3] (z_3 estimates the
-        load's rate, band-limited to omega_b).
-    jump_bound : float
-        POSITION_JUMP threshold on |z_0 - x_p| once armed: BOUND_MARGIN *
-        max_speed * tau [m], twice the farthest the piston can travel in one sample.
-    start_jump_bound : float
-        The same before arming: START_RESIDUAL_FRACTION * stroke [m].
-    push_force, pull_force : float
-        A_k (p_s - alpha p_t) and A_k (alpha p_s - p_t) [N].
-    stroke, end_band : float
-        Stroke and the band at either end within which a reading counts as
-        at an end stop (POSITION_JUMP disarmed) [m].
-    frozen_volume_bound : float
-        POSITION_FROZEN when the oil the valve passed into chamber A, less what
-        the measured pressure change compressed, exceeds A_k * jump_bound plus
-        the valve-lag allowance 2 c_v sqrt(p_s - p_t) VALVE_LAG_ALLOWANCE [m^3]
-        while the reading did not change.
-    frozen_volume_cap : float
-        Clamp of that running volume: the largest compression volume of
-        chamber A over the valid pressure band plus twice the bound [m^3].
-    """
-
-    position_min: float
-    position_max: float
-    pressure_min: float
-    pressure_max: float
-    max_speed: float
-    velocity_bound: float
-    reference_speed: float
-    acceleration_bound: float
-    jerk_bound: float
-    jump_bound: float
-    start_jump_bound: float
-    push_force: float
-    pull_force: float
-    stroke: float
-    end_band: float
-    frozen_volume_bound: float
-    frozen_volume_cap: float
-    flow_coefficient: float
-    supply_pressure: float
-    tank_pressure: float
-    dead_volume_a: float
-    bulk_modulus: float
-    piston_area: float
-    area_ratio: float
-    moving_mass: float
-
-
-def safety_limits(params: Params) -> SafetyLimits:
-    """The guards' bounds for ``params`` (see :class:`SafetyLimits`)."""
-    p = params
-    band = POSITION_TOLERANCE * p.stroke
-    max_speed = p.flow_coefficient * math.sqrt(p.supply_pressure - p.tank_pressure) / (
-        p.area_ratio * p.piston_area)
-    acceleration = BOUND_MARGIN * p.piston_area * p.pressure_sensor_max / p.moving_mass
-    pressure_min = p.tank_pressure - PRESSURE_TOLERANCE_LOW * p.pressure_sensor_max
-    pressure_max = min(p.supply_pressure + PRESSURE_TOLERANCE_HIGH * p.pressure_sensor_max,
-                       (1 + PRESSURE_TOLERANCE_FULL_SCALE) * p.pressure_sensor_max)
-    return SafetyLimits(
-        position_min=-band, position_max=p.stroke + band,
-        pressure_min=pressure_min, pressure_max=pressure_max,
-        max_speed=max_speed, velocity_bound=VELOCITY_STATE_FACTOR * max_speed,
-        reference_speed=BOUND_MARGIN * max_speed,
-        acceleration_bound=acceleration,
-        jerk_bound=p.observer_load_bandwidth * acceleration,
-        jump_bound=BOUND_MARGIN * max_speed * p.sample_time,
-        start_jump_bound=START_RESIDUAL_FRACTION * p.stroke,
-        push_force=p.max_piston_force, pull_force=p.max_pull_force,
-        stroke=p.stroke, end_band=band,
-        frozen_volume_bound=p.piston_area * BOUND_MARGIN * max_speed * p.sample_time
-        + 2 * p.flow_coefficient * math.sqrt(p.supply_pressure - p.tank_pressure)
-        * VALVE_LAG_ALLOWANCE,
-        frozen_volume_cap=(p.dead_volume_a + p.piston_area * (p.stroke + band)) / p.bulk_modulus
-        * (pressure_max - pressure_min)
-        + 2 * BOUND_MARGIN * p.piston_area * max_speed * p.sample_time
-        + 4 * p.flow_coefficient * math.sqrt(p.supply_pressure - p.tank_pressure)
-        * VALVE_LAG_ALLOWANCE,
-        flow_coefficient=p.flow_coefficient, supply_pressure=p.supply_pressure,
-        tank_pressure=p.tank_pressure, dead_volume_a=p.dead_volume_a, bulk_modulus=p.bulk_modulus,
-        piston_area=p.piston_area, area_ratio=p.area_ratio, moving_mass=p.moving_mass)
-
-
-def state_bounds(limits: SafetyLimits) -> dict[str, tuple[float, float]]:
-    """Clamp interval of every controller state (``design.controller.CONTROLLER_STATE_NAMES``)."""
-    v, a, j = limits.velocity_bound, limits.acceleration_bound, limits.jerk_bound
-    return {"z0": (limits.position_min, limits.position_max), "z1": (-v, v), "z2": (-a, a),
-            "z3": (-j, j), "filter_x_prev": (limits.position_min, limits.position_max),
-            "filter_v_prev": (-v, v)}
+#: One missed PLC cycle is bridged (the controller steps over both samples)
+#: at most once in this many cycles; a second one sooner is TIMING.
+BRIDGE_SPACING = RECOVERY_SAMPLES
 
 
 #: Run-time parameter rules: name -> (lowest allowed, inclusive?). Every value

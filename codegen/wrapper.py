@@ -27,21 +27,13 @@ from design.controller import (
     default_gains,
 )
 
+from .macros import header_macros
 from .plcshape import FP_PRAGMA
 from .safety import (
-    FORCE_LIMIT_FRACTION,
-    JUMP_ARM_SAMPLES,
-    LATCHING_FAULTS,
-    PARAMETER_LIMIT,
     PARAMETER_RULES,
-    RECOVERY_SAMPLES,
-    RETURN_CODES,
-    SAFE_U,
-    STATUS_BITS,
     InconsistentParameters,
     check_codegen_inputs,
     parameter_problems,
-    safety_limits,
 )
 
 TEMPLATES = Path(__file__).with_name("templates")
@@ -57,6 +49,7 @@ FIELD_DOCS = {
     "load_compensation": "nonzero: feed the load estimate F_ext_hat forward in (16)",
     "friction_compensation": "nonzero: feed the friction estimate F_r_hat forward in (16)",
     "velocity_from_filter": "nonzero: velocity from the linear filter (41), else the HOSM observer",
+    "cycle": "PLC cycle counter, one more every sample (wraps at 2^32): missed cycles are detected",
     "k0": "inner force-loop gain k_0 of (14) [1/s]",
     "kp": "position gain k_p of (16) [N/m]",
     "kv": "velocity gain k_v of (16) [N s/m]",
@@ -77,6 +70,7 @@ FIELD_DOCS = {
     "F_ext_hat": "load force estimate, positive opposes extension [N]",
     "F_r_hat": "friction force estimate [N]",
     "u_unsat": "valve command before saturation",
+    "enable": "drive enable: 1 = load-holding shut-off valve open, 0 = close it (both ports)",
     "status": "status bits HYDROSMC_STATUS_*",
 }
 
@@ -108,14 +102,28 @@ CONTROLLER_FIELDS = (
     ("params_check", "uint32", "checksum of params, written by hydrosmc_set_params/init"),
     ("state", "state", "observer and filter memory (finite, within its bounds)"),
     ("initialized", "uint32", "HYDROSMC_INITIALIZED after a successful hydrosmc_init"),
-    ("recovering", "uint32", "nonzero from a latching fault until the recovery samples passed"),
-    ("valid_samples", "uint32", "valid samples since the last latching fault"),
-    ("tracking_samples", "uint32", "consecutive samples with |z0 - x_p| <= HYDROSMC_JUMP_BOUND"),
+    ("recovering", "uint32", "nonzero from a fault until the recovery samples passed"),
+    ("valid_samples", "uint32", "valid samples since the last fault"),
+    ("latched", "uint32", "latched fault bits: held until hydrosmc_init"),
     ("sticky", "uint32", "info bits carried into every status word (PARAMS_REJECTED)"),
-    ("last_x_p", "real", "previous position reading [m]"),
-    ("frozen_volume", "real", "oil into chamber A since the reading last changed [m^3]"),
-    ("frozen_pressure", "real", "p_A when the reading last changed [Pa]"),
+    ("last_cycle", "uint32", "cycle counter of the previous call"),
+    ("cycle_known", "uint32", "nonzero once last_cycle holds a counter"),
+    ("bridge_gap", "uint32", "cycles since the last bridged one (saturates)"),
+    ("ref_holding", "uint32", "nonzero while the reference is refused (piston held at ref_hold)"),
+    ("last_x_p", "real", "previous valid position reading [m]"),
+    ("last_p_A", "real", "previous valid p_A reading [Pa]"),
+    ("last_p_B", "real", "previous valid p_B reading [Pa]"),
     ("last_u", "real", "valve command sent in the previous sample"),
+    ("last_x_d", "real", "previous reference position received [m]"),
+    ("ref_hold", "real", "position the piston is held at while ref_holding [m]"),
+    ("spool", "real", "spool model: opening at the last sample [-]"),
+    ("spool_rate", "real", "spool model: its rate [1/s]"),
+    ("balance_A", "real", "mass balance A: residual, leaky sum [m]"),
+    ("balance_B", "real", "mass balance B: residual, leaky sum [m]"),
+    ("flow_sum_A", "real", "mass balance A: flow part, leaky sum [m]"),
+    ("flow_sum_B", "real", "mass balance B: flow part, leaky sum [m]"),
+    ("compression_A", "real", "mass balance A: compression part, leaky sum [m]"),
+    ("compression_B", "real", "mass balance B: compression part, leaky sum [m]"),
 )
 
 
@@ -141,11 +149,11 @@ def struct_layouts(step_outputs: Sequence[str]) -> StructLayouts:
     """
     return StructLayouts(
         input=tuple((n, "real") for n in (*MEAS_NAMES, *REF_NAMES))
-        + tuple((n, "int") for n in MODE_NAMES),
+        + tuple((n, "int") for n in MODE_NAMES) + (("cycle", "uint32"),),
         params=tuple((n, "real") for n in GAIN_NAMES),
         state=tuple((n, "real") for n in CONTROLLER_STATE_NAMES),
         output=tuple((n, "real") for n in step_outputs if n != STATE_OUTPUT)
-        + (("status", "uint32"),),
+        + (("enable", "int"), ("status", "uint32")),
     )
 
 
@@ -207,79 +215,6 @@ def _controller_fields() -> str:
                       for name, kind, text in CONTROLLER_FIELDS)
 
 
-def _mask(names) -> str:
-    return " | ".join(f"HYDROSMC_STATUS_{name}" for name in names)
-
-
-def _define(name: str, value: str, text: str, width: int = 40) -> str:
-    return f"#define {name + ' ' + value:<{width}} /**< {text} */"
-
-
-def _safety_header(params: Params, precision: str) -> dict[str, str]:
-    """Substitutions of hydrosmc.h for return codes, status bits and guard limits."""
-    limits = safety_limits(params)
-
-    def real(value: float) -> str:
-        text = c_literal(value, precision)
-        return f"({text})" if text.startswith("-") else text
-
-    codes = [_define(f"HYDROSMC_{name}", f"({value})" if value < 0 else str(value), text, 36)
-             for name, (value, text) in RETURN_CODES.items()]
-    bits = [_define(f"HYDROSMC_STATUS_{name}", f"0x{1 << bit:08X}u", f"bit {bit}, {kind}: {text}",
-                    46) for name, (bit, kind, text) in STATUS_BITS.items()]
-    faults = [name for name, (_, kind, _) in STATUS_BITS.items() if kind == "fault"]
-    values = [
-        ("HYDROSMC_POSITION_MIN", real(limits.position_min), "valid x_p, x_d, z0 from [m]"),
-        ("HYDROSMC_POSITION_MAX", real(limits.position_max), "valid x_p, x_d, z0 up to [m]"),
-        ("HYDROSMC_PRESSURE_MIN", real(limits.pressure_min), "valid p_A, p_B from [Pa]"),
-        ("HYDROSMC_PRESSURE_MAX", real(limits.pressure_max), "valid p_A, p_B up to [Pa]"),
-        ("HYDROSMC_VELOCITY_BOUND", real(limits.velocity_bound),
-         "bound of |z1|, |filter_v_prev| [m/s]"),
-        ("HYDROSMC_REFERENCE_SPEED", real(limits.reference_speed), "valid |dx_d| up to [m/s]"),
-        ("HYDROSMC_ACCELERATION_BOUND", real(limits.acceleration_bound),
-         "bound of |z2|, |ddx_d| [m/s^2]"),
-        ("HYDROSMC_JERK_BOUND", real(limits.jerk_bound), "bound of |z3| [m/s^3]"),
-        ("HYDROSMC_JUMP_BOUND", real(limits.jump_bound),
-         "POSITION_JUMP above |z0 - x_p| once armed [m]"),
-        ("HYDROSMC_START_JUMP_BOUND", real(limits.start_jump_bound),
-         "... and before it is armed [m]"),
-        ("HYDROSMC_JUMP_ARM_SAMPLES", f"{JUMP_ARM_SAMPLES}u",
-         "armed after this many residuals within the bound"),
-        ("HYDROSMC_PUSH_FORCE", real(limits.push_force), "A_k (p_s - alpha p_t) [N]"),
-        ("HYDROSMC_PULL_FORCE", real(limits.pull_force), "A_k (alpha p_s - p_t) [N]"),
-        ("HYDROSMC_FORCE_LIMIT_FRACTION", real(FORCE_LIMIT_FRACTION),
-         "FORCE_LIMIT above this share of them"),
-        ("HYDROSMC_STROKE", real(limits.stroke), "piston stroke [m]"),
-        ("HYDROSMC_END_BAND", real(limits.end_band),
-         "readings this close to an end count as at the stop [m]"),
-        ("HYDROSMC_PISTON_AREA", real(limits.piston_area), "A_k [m^2]"),
-        ("HYDROSMC_AREA_RATIO", real(limits.area_ratio), "alpha [-]"),
-        ("HYDROSMC_MOVING_MASS", real(limits.moving_mass), "m_k [kg]"),
-        ("HYDROSMC_PARAMETER_LIMIT", real(PARAMETER_LIMIT), "largest run-time parameter"),
-        ("HYDROSMC_RECOVERY_SAMPLES", f"{RECOVERY_SAMPLES}u",
-         "valid samples with u = SAFE_U after a latching fault"),
-        ("HYDROSMC_FROZEN_VOLUME_BOUND", real(limits.frozen_volume_bound),
-         "POSITION_FROZEN above this unexplained oil volume [m^3]"),
-        ("HYDROSMC_FROZEN_VOLUME_CAP", real(limits.frozen_volume_cap),
-         "clamp of the running volume [m^3]"),
-        ("HYDROSMC_FLOW_COEFFICIENT", real(limits.flow_coefficient), "c_v [m^4/(s sqrt(N))]"),
-        ("HYDROSMC_SUPPLY_PRESSURE", real(limits.supply_pressure), "p_s [Pa]"),
-        ("HYDROSMC_TANK_PRESSURE", real(limits.tank_pressure), "p_t [Pa]"),
-        ("HYDROSMC_DEAD_VOLUME_A", real(limits.dead_volume_a), "V_A0 [m^3]"),
-        ("HYDROSMC_BULK_MODULUS", real(limits.bulk_modulus), "E' [Pa]"),
-    ]
-    width = max(len(f"{n} {v}") for n, v, _ in values)
-    return {
-        "return_codes": "\n".join(codes), "status_bits": "\n".join(bits),
-        "fault_mask": " \\\n    | ".join(_mask(faults[i:i + 3]) for i in range(0, len(faults), 3)),
-        "latching_mask": " \\\n    | ".join(
-            _mask(LATCHING_FAULTS[i:i + 3]) for i in range(0, len(LATCHING_FAULTS), 3)),
-        "safe_u": str(int(SAFE_U)) if SAFE_U == int(SAFE_U) else real(SAFE_U),
-        "safety_limits": "\n".join(_define(n, v, t, width) for n, v, t in values),
-        "controller_fields": _controller_fields(),
-    }
-
-
 def _fields(layout) -> str:
     width = max(len(f"{_C_TYPES[kind]} {name};") for name, kind in layout)
     lines = []
@@ -322,7 +257,7 @@ def render_header(step: ca.Function, params: Params, precision: str,
         real_type="float" if precision == "float" else "double",
         input_fields=_fields(layouts.input), params_fields=_fields(layouts.params),
         state_fields=_fields(layouts.state), output_fields=_fields(layouts.output),
-        **_safety_header(params, precision))
+        controller_fields=_controller_fields(), **header_macros(params, precision, c_literal))
 
 
 def render_source(step: ca.Function, initial_state: ca.Function, default_gains,
@@ -360,7 +295,9 @@ def render_source(step: ca.Function, initial_state: ca.Function, default_gains,
     one, zero = c_literal(1.0, precision), c_literal(0.0, precision)
     for name, (source, names) in STEP_INPUTS.items():
         for index, element in enumerate(names):
-            if source == "input":
+            if name == "ref":           # the reference acted on (hydrosmc_reference)
+                pack.append(f"  {name}[{index}] = reference[{index}];")
+            elif source == "input":
                 pack.append(f"  {name}[{index}] = input->{element};")
             elif source == "flags":
                 pack.append(f"  {name}[{index}] = (input->{element} != 0) ? {one} : {zero};")
@@ -373,9 +310,19 @@ def render_source(step: ca.Function, initial_state: ca.Function, default_gains,
         target = STATE_OUTPUT if name == STATE_OUTPUT else f"&output->{name}"
         bind.append(f"  res[{index}] = {target};")
     template = Template((TEMPLATES / "hydrosmc.c.in").read_text(encoding="utf-8"))
+    sqrt = "sqrtf" if precision == "float" else "sqrt"
+    params_words = len(GAIN_NAMES) * (1 if precision == "float" else 2)   # 32-bit words
+    half, two = c_literal(0.5, precision), c_literal(2.0, precision)
+    monitor = Template((TEMPLATES / "hydrosmc_monitor.c.in").read_text(encoding="utf-8"))
     return template.substitute(
-        precision=precision, sqrt="sqrtf" if precision == "float" else "sqrt",
-        fp_pragma=FP_PRAGMA, zero=zero, one=one,
+        precision=precision, sqrt=sqrt, half=half,
+        monitor=monitor.substitute(sqrt=sqrt, half=half,
+                                   fabs="fabsf" if precision == "float" else "fabs").rstrip("\n"),
+        fp_pragma=FP_PRAGMA, zero=zero, one=one, two=two,
+        params_words=params_words, params_bytes=f"{4 * params_words}u",
+        checksum_words="\n".join(
+            f"  sum = (sum ^ hydrosmc_params_word(bytes, {k}u)) * HYDROSMC_FNV_PRIME;"
+            for k in range(params_words)),
         includes="\n".join(f'#include "{symbol}.h"' for symbol in used),
         sz_arg=largest("ARG"), sz_res=largest("RES"), sz_iw=largest("IW"), sz_w=largest("W"),
         default_params="\n".join(f"  params->{name} = {c_literal(value, precision)};"
@@ -385,22 +332,39 @@ def render_source(step: ca.Function, initial_state: ca.Function, default_gains,
                                    for i, n in enumerate(CONTROLLER_STATE_NAMES)),
         safe_output="\n".join(["  output->u = HYDROSMC_SAFE_U;"]
                               + [f"  output->{n} = 0;" for n, _ in layouts.output
-                                 if n not in ("u", "status")]),
+                                 if n not in ("u", "status", "enable")]),
         step_locals="\n".join(locals_), pack_inputs="\n".join(pack), bind_arguments="\n".join(bind),
         param_checks="\n".join(
             f"    if (hydrosmc_param_bad(params->{name}, {int(PARAMETER_RULES[name][1])}) != 0)"
             f" {{\n      problems |= 0x{1 << index:X}u;\n    }}"
             for index, name in enumerate(GAIN_NAMES)),
-        state_checks="\n".join(
-            f"      && (hydrosmc_within(state->{n}, {STATE_BOUND_MACROS[n][0]}, "
-            f"{STATE_BOUND_MACROS[n][1]}) != 0)" for n in CONTROLLER_STATE_NAMES),
-        output_checks="\n".join(
-            [f"        && isfinite(output->{n})" for n, kind in layouts.output if kind == "real"]
-            + [f"        && isfinite({STATE_OUTPUT}[{i}])" for i in range(n_state)]),
-        state_from_next="\n".join(
-            f"  ctl->state.{n} = hydrosmc_clamp({STATE_OUTPUT}[{i}], {STATE_BOUND_MACROS[n][0]}, "
-            f"{STATE_BOUND_MACROS[n][1]}, limited);"
-            for i, n in enumerate(CONTROLLER_STATE_NAMES)))
+        state_checks="\n".join(_state_check(n) for n in CONTROLLER_STATE_NAMES),
+        output_checks=" +\n".join(
+            [f"               output->{n}" for n, kind in layouts.output if kind == "real"]
+            + [f"               {STATE_OUTPUT}[{i}]" for i in range(n_state)]),
+        state_from_next="\n".join(_state_store(i, n) for i, n in enumerate(CONTROLLER_STATE_NAMES)))
+
+
+def _symmetric(name: str) -> bool:
+    low, high = STATE_BOUND_MACROS[name]
+    return low == "-" + high
+
+
+def _state_check(name: str) -> str:
+    """One term of hydrosmc_state_valid: |x| <= B for a symmetric bound (exact,
+    false for NaN), else lo <= x <= hi."""
+    low, high = STATE_BOUND_MACROS[name]
+    if _symmetric(name):
+        return f"      && (hydrosmc_abs(state->{name}) <= {high})"
+    return f"      && (hydrosmc_within(state->{name}, {low}, {high}) != 0)"
+
+
+def _state_store(index: int, name: str) -> str:
+    """Store of one next state, clamped to its bound (*limited set if it had to be)."""
+    low, high = STATE_BOUND_MACROS[name]
+    if _symmetric(name):
+        return f"  ctl->state.{name} = hydrosmc_clamp_symmetric({STATE_OUTPUT}[{index}], {high}, limited);"
+    return f"  ctl->state.{name} = hydrosmc_clamp({STATE_OUTPUT}[{index}], {low}, {high}, limited);"
 
 
 #: Names the hand-written guards of templates/hydrosmc.c.in refer to.

@@ -72,7 +72,10 @@ class WrapperController:
 
     The wrapper keeps its own memory and parameters (given at construction),
     so the loop's ``state`` and ``gains`` arguments are ignored; the returned
-    state is the wrapper's. Every return code and status word is recorded.
+    state is the wrapper's. Every return code, status word and drive enable
+    is recorded. Called as a :class:`sim.closed_loop.ControllerBackend` the
+    cycle counter advances by one per call; :meth:`step` (the fault
+    campaign's loop, :mod:`sim.fault_loop`) is given it.
     """
 
     name = "c-wrapper"
@@ -81,10 +84,22 @@ class WrapperController:
         self.controller = library.controller(gains, x_p0)
         self.codes: list[int] = []
         self.status: list[int] = []
+        self.enable: list[int] = []
 
-    def __call__(self, meas, ref, state, gains, modes):
-        code, out = self.controller.step(meas, ref, modes)
+    @property
+    def state(self) -> np.ndarray:
+        """The wrapper's controller memory (6,)."""
+        return self.controller.state
+
+    def step(self, meas, ref, modes, cycle: int | None = None) -> tuple[int, dict]:
+        """One ``hydrosmc_step`` (recorded); returns (code, outputs)."""
+        code, out = self.controller.step(meas, ref, modes, cycle)
         self.codes.append(int(code))
         self.status.append(int(out["status"]))
+        self.enable.append(int(out["enable"]))
+        return code, out
+
+    def __call__(self, meas, ref, state, gains, modes):
+        _, out = self.step(meas, ref, modes)
         return (float(out["u"]), self.controller.state, float(out["v_hat"]),
                 float(out["F_ext_hat"]), float(out["F_r_hat"]), float(out["u_unsat"]))

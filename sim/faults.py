@@ -1,235 +1,236 @@
-"""Faults in closed loop: the PLC wrapper (``hydrosmc_step``) against the truth plant.
+"""The fault campaign: scenario files run through the PLC wrapper against the truth plant.
 
-Each scenario is experiment 2 of the paper (``x_d = 0.1 + 0.02 sin(2 pi t)`` m
-under an almost constant ~500 N load, :func:`sim.experiments.experiment_spec`)
-with one fault injected at :data:`FAULT_START` for a while:
+A scenario (:mod:`sim.fault_scenario`) names a base experiment and its
+faults; :func:`run_scenario` runs it and its healthy twin (the same
+experiment, seeds and length, no fault) through the generated wrapper
+``hydrosmc_step`` in the campaign's loop (:mod:`sim.fault_loop`) and scores
+it (:func:`scenario_metrics`, the JSON of ``hydrosmc sim faults --json``).
+The shipped campaign is :data:`CAMPAIGN_DIR` (``sim/fault_scenarios/*.toml``).
 
-* ``dropout``: every sensor reads NaN for 50 ms (cable or ADC failure);
-* ``stuck-position``: the position reading freezes at its last value for 0.3 s;
-* ``pressure-spike``: p_A reads the transducer's full scale (100 bar) for 3 ms;
-* ``overload``: the load cylinder pushes 1.3x what the cylinder can hold at
-  supply pressure (1.57 kN, within the 300 kg load cell) for 0.3 s;
-* ``supply-drop``: the pump's pressure falls from 60 to 40 bar for 1 s (the
-  relief valves stay at 60 bar).
-
-The controller is the generated C wrapper through ctypes, so its guards,
-status word and recovery rule are what is exercised; the truth plant and
-sensors are the casadi.Functions of :mod:`sim.plant.model` (the supply-drop
-plant is a second truth plant whose ``supply_pressure_factor`` is scaled by
-:func:`supply_drop_factor`, 40 bar over the design supply).
-``hydrosmc sim faults`` runs them all and plots each
-(:mod:`reports.fault_report`).
+The base experiment comes from the setup's machine: a machine folder's
+experiments file when the setup has one, else the paper's
+(:func:`base_experiment`), so the same scenario files run on any machine;
+their values are SI or scaled to the machine (``scale``).
 """
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
-from cbuild.binding import load_library
-from codegen.safety import STATUS_BITS, SafetyLimits, safety_limits, state_bounds
-from design.controller import VARIANT_MODES, default_gains
-from design.parameters import BAR
-from sim.plant import build_truth_plant
+from codegen.safety import REACTIONS, STATUS_BITS
+from design.controller import VARIANT_MODES
 
-from .closed_loop import LoopLog, run_closed_loop
 from .controllers import WrapperController
-from .experiments import experiment_spec, loop_inputs, make_setup
+from .experiments import experiment_spec, loop_inputs
+from .fault_injection import Injector, fault_window
+from .fault_loop import FaultLog, run_fault_loop
+from .fault_plant import build_fault_plant
+from .fault_scenario import Scenario, load_scenario
 
 LOG = logging.getLogger(__name__)
 
-#: Fault injection instant [s]: the load is faded in and the loop settled.
-FAULT_START = 2.0
-#: Length of every scenario [s]: the longest fault plus the recovery window.
-DURATION = 4.0
-#: Tracking counts as recovered once |x_p - x_d| stays below this factor
-#: times the worst error of the fault-free run over the same stretch. Not a
-#: comparison sample by sample: two healthy runs of this loop that differ
-#: anywhere follow trajectories millimetres apart (the observer's sign
-#: switching and the sensor noise), with the same accuracy.
-RECOVERY_FACTOR = 1.5
-#: Overload: load over the largest force the cylinder pushes at supply pressure.
-OVERLOAD_FACTOR = 1.3
-#: Supply-drop scenario: the pump's pressure during the fault [Pa] (the
-#: scenario's own number; the nominal supply is the parameter file's).
-SUPPLY_DROP_PRESSURE = 40 * BAR
+#: The shipped campaign: one scenario per file.
+CAMPAIGN_DIR = Path(__file__).with_name("fault_scenarios")
+#: Bits that count as a flag: every fault and warning (not the info bits).
+FLAG_MASK = sum(1 << bit for bit, kind, _ in STATUS_BITS.values() if kind in ("fault", "warning"))
+FAULT_MASK = sum(1 << bit for bit, kind, _ in STATUS_BITS.values() if kind == "fault")
+SHUTOFF_MASK = sum(1 << STATUS_BITS[n][0] for n, (reaction, _) in REACTIONS.items()
+                   if reaction == "shut_off")
+#: The status history of the JSON keeps at most this many changes.
+HISTORY_LIMIT = 40
 
 
-def supply_drop_factor(params) -> float:
-    """Supply during the drop over the design supply [-]: 40 bar over ``params.supply_pressure``."""
-    return SUPPLY_DROP_PRESSURE / params.supply_pressure
-
-#: name -> (duration of the fault [s], one-line description)
-SCENARIOS = {
-    "dropout": (0.05, "all sensors NaN for 50 ms"),
-    "stuck-position": (0.3, "position reading frozen for 0.3 s"),
-    "pressure-spike": (0.003, "p_A at full scale (100 bar) for 3 ms"),
-    "overload": (0.3, f"load {OVERLOAD_FACTOR:g}x the push capacity for 0.3 s"),
-    "supply-drop": (1.0, "supply pressure 40 bar instead of 60 for 1 s"),
-}
+def campaign_files(folder: Path = CAMPAIGN_DIR) -> list[Path]:
+    """The scenario files of a campaign folder, sorted by name."""
+    return sorted(Path(folder).glob("*.toml"))
 
 
-class FaultySensors:
-    """The truth sensors with a fault injected over [start, end) (sample counter)."""
-
-    def __init__(self, sensors, kind: str, start: float, end: float, sample_time: float,
-                 full_scale_pressure: float):
-        self.sensors, self.kind = sensors, kind
-        self.window = (int(round(start / sample_time)), int(round(end / sample_time)))
-        self.full_scale_pressure = full_scale_pressure
-        self.sample = 0
-        self.held = None
-
-    def __call__(self, x, noise):
-        meas = np.asarray(self.sensors(x, noise), dtype=float).ravel()
-        k, self.sample = self.sample, self.sample + 1
-        if not self.window[0] <= k < self.window[1]:
-            return meas
-        if self.kind == "dropout":
-            meas[:] = np.nan
-        elif self.kind == "stuck-position":
-            self.held = meas[0] if self.held is None else self.held
-            meas[0] = self.held
-        elif self.kind == "pressure-spike":
-            meas[1] = self.full_scale_pressure
-        return meas
+def base_experiment(setup, name: str):
+    """Experiment ``name`` of the setup's machine (its experiments file), else the paper's."""
+    folder = getattr(setup, "machine_folder", None)
+    if folder is not None:
+        from .experiment_file import load_experiments    # issue 11's experiments as data
+        specs = load_experiments(folder.experiments)
+        if name not in specs:
+            raise KeyError(f"{folder.experiments} has no experiment {name!r}")
+        return specs[name]
+    return experiment_spec(name, setup.params.stroke)
 
 
-class SwitchedPlant:
-    """``plant_step(x, u, F)`` of ``faulty`` over the fault window, of ``normal`` otherwise."""
-
-    def __init__(self, normal, faulty, start: float, end: float, sample_time: float):
-        self.normal, self.faulty = normal, faulty
-        self.window = (int(round(start / sample_time)), int(round(end / sample_time)))
-        self.sample = 0
-
-    def __call__(self, x, u, load):
-        k, self.sample = self.sample, self.sample + 1
-        step = self.faulty if self.window[0] <= k < self.window[1] else self.normal
-        return step(x, u, load)
+def bit_names(status: int) -> list[str]:
+    """Names of the status bits set in ``status``."""
+    return [name for name, (bit, _, _) in STATUS_BITS.items() if status & (1 << bit)]
 
 
 @dataclass
-class FaultRun:
-    """Log and verdicts of one scenario."""
+class ScenarioRun:
+    """A scenario, its run and its healthy twin's, and the scores."""
 
-    name: str
-    description: str
-    fault_window: tuple          #: (start, end) [s]
-    log: LoopLog
-    codes: np.ndarray            #: (N,) return codes of hydrosmc_step
-    status: np.ndarray           #: (N,) status words
-    limits: SafetyLimits
-    metrics: dict = field(default_factory=dict)
-
-    def bits_seen(self, start: float, end: float) -> list[str]:
-        """Names of the status bits set at some sample in [start, end) [s]."""
-        window = (self.log.time >= start) & (self.log.time < end)
-        union = int(np.bitwise_or.reduce(self.status[window])) if window.any() else 0
-        return [name for name, (bit, _, _) in STATUS_BITS.items() if union & (1 << bit)]
+    scenario: Scenario
+    log: FaultLog
+    healthy: FaultLog
+    metrics: dict
 
 
-def recovery_band(nominal: LoopLog) -> float:
-    """RECOVERY_FACTOR times the largest |x_p - x_d| of the fault-free run from
-    FAULT_START on (the same stretch of the reference) [m]."""
-    window = nominal.time >= FAULT_START
-    return RECOVERY_FACTOR * float(np.max(np.abs(nominal.tracking_error[window])))
-
-
-def recovery_time(log: LoopLog, band: float, fault_end: float) -> float:
-    """Seconds after ``fault_end`` until |x_p - x_d| stays within ``band`` [m]
-    for the rest of the run; ``inf`` if it is outside at the end."""
-    outside = np.nonzero((log.time >= fault_end) & (np.abs(log.tracking_error) > band))[0]
-    if len(outside) == 0:
-        return 0.0
-    if outside[-1] == len(log.time) - 1:
-        return float("inf")
-    return float(log.time[outside[-1] + 1] - fault_end)
-
-
-def bounded(log: LoopLog, limits: SafetyLimits) -> bool:
-    """Every controller output and the truth state finite, |u| <= 1, and the
-    wrapper's states within their bounds (the measurements may be NaN: that
-    is the fault)."""
-    outputs = (log.u, log.u_unsat, log.v_hat, log.f_ext_hat, log.f_r_hat,
-               log.controller_state, log.x_truth)
-    if not all(np.all(np.isfinite(v)) for v in outputs):
-        return False
-    if np.max(np.abs(log.u)) > 1:
-        return False
-    bounds = list(state_bounds(limits).values())
-    low, high = np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds])
-    return bool(np.all((log.controller_state >= low) & (log.controller_state <= high)))
-
-
-def run_scenario(name: str, setup=None, library=None, duration: float = DURATION,
-                 nominal: LoopLog | None = None) -> FaultRun:
-    """Simulate scenario ``name`` (a key of :data:`SCENARIOS`, or ``"none"``).
-
-    ``setup`` (from :func:`sim.experiments.make_setup`, symbolic is enough),
-    ``library`` (a loaded generated library, default ``generated_c/double``)
-    and ``nominal`` (the log of the fault-free run, ``run_scenario("none")``)
-    may be shared between scenarios.
-    """
-    if name == "none":
-        fault_duration, description = 0.0, "no fault"
-    elif name not in SCENARIOS:
-        raise KeyError(f"unknown fault scenario {name!r}; choose one of {', '.join(SCENARIOS)}")
-    setup = make_setup("symbolic") if setup is None else setup
-    library = load_library("double") if library is None else library
-    params = setup.params
-    if name != "none":
-        fault_duration, description = SCENARIOS[name]
-    start, end = FAULT_START, FAULT_START + fault_duration
-    spec = replace(experiment_spec("sinusoidal", params.stroke), duration=duration)
-    gains = default_gains(params)
+def simulate(scenario: Scenario, setup, library, plant=None) -> FaultLog:
+    """One run of ``scenario`` through the wrapper of ``library`` (see the module docstring)."""
+    spec = base_experiment(setup, scenario.experiment)
+    if scenario.duration_s is not None:
+        spec = replace(spec, duration=scenario.duration_s)
+    gains = np.asarray(setup.gains, dtype=float)
     inputs = loop_inputs(setup, spec, gains, VARIANT_MODES["proposed"])
-    limits = safety_limits(params)
-    if name == "overload":
-        window = (inputs.time >= start) & (inputs.time < end)
-        inputs.load_reference = np.where(window, OVERLOAD_FACTOR * limits.push_force,
-                                         inputs.load_reference)
-    sensors = FaultySensors(setup.plant.sensors, name, start, end, params.sample_time,
-                            params.pressure_sensor_max)
-    plant_step = setup.plant.step
-    if name == "supply-drop":
-        truth = setup.truth
-        factor = truth.supply_pressure_factor * supply_drop_factor(params)
-        # the pump delivers less; the port relief valves keep their setting
-        low = replace(truth, supply_pressure_factor=factor,
-                      relief_cracking_offset=truth.relief_cracking_pressure
-                      - factor * truth.design.supply_pressure)
-        plant_step = SwitchedPlant(setup.plant.step, build_truth_plant(low).step, start, end,
-                                   params.sample_time)
+    plant = build_fault_plant(setup.truth) if plant is None else plant
     controller = WrapperController(library, gains, spec.start_position)
-    log = run_closed_loop(setup.plant, controller, inputs, plant_step=plant_step, sensors=sensors)
-    run = FaultRun(name=name, description=description, fault_window=(start, end), log=log,
-                   codes=np.array(controller.codes), status=np.array(controller.status),
-                   limits=limits)
-    if name == "none":
-        return run
-    nominal = run_scenario("none", setup, library, duration).log if nominal is None else nominal
-    band = recovery_band(nominal)
-    seconds = recovery_time(log, band, end)
-    run.metrics = {
-        "fault": description, "fault_start_s": start, "fault_end_s": end,
-        "bounded": bounded(log, limits),
-        "u_max_abs": float(np.max(np.abs(log.u))),
-        "bits_during_fault": run.bits_seen(start, end),
-        "bits_before_fault": run.bits_seen(0.0, start),
-        "bits_after_recovery": run.bits_seen(end + seconds, duration) if np.isfinite(seconds)
+    return run_fault_loop(plant, setup.truth, controller, inputs, Injector(scenario, setup.params))
+
+
+def startup_end(log: FaultLog) -> int:
+    """First sample after the wrapper's start-up recovery (its first fault-free call)."""
+    calm = np.nonzero(log.called & ((log.status & FAULT_MASK) == 0))[0]
+    return int(calm[0]) if len(calm) else len(log.time)
+
+
+def status_history(log: FaultLog, start: int) -> list:
+    """``[t_s, [bit names]]`` at every change of the flag bits from sample ``start`` on."""
+    history, last = [], None
+    for k in np.nonzero(log.called)[0]:
+        if k < start:
+            continue
+        flags = int(log.status[k]) & FLAG_MASK
+        if flags != last:
+            history.append([round(float(log.time[k]), 6), bit_names(flags)])
+            last = flags
+            if len(history) >= HISTORY_LIMIT:
+                break
+    return history
+
+
+def safe_after(log: FaultLog, first: int) -> bool:
+    """From sample ``first`` on, every call with a fault bit sent u = 0, and every
+    call with a fault that drops the enable sent enable = 0."""
+    calls = log.called & (np.arange(len(log.time)) >= first)
+    faulted = calls & ((log.status & FAULT_MASK) != 0)
+    shut = calls & ((log.status & SHUTOFF_MASK) != 0)
+    return bool(np.all(log.u[faulted] == 0.0) and np.all(log.enable[shut] == 0))
+
+
+#: How the reactions and recoveries of codegen.safety.REACTIONS read in a table.
+REACTION_TEXT = {"shut_off": "u = 0, enable = 0", "hold": "u = 0", "bridge": "bridged"}
+RECOVERY_TEXT = {"init": "latched until hydrosmc_init", "samples": "recovers by itself",
+                 "reference": "until a reference at the piston", "next": "next sample",
+                 "set_params": "until a valid parameter set"}
+
+
+def first_flag_names(status: int) -> list[str]:
+    """The flag bits of ``status``; RECOVERING only if it is alone (with a fault
+    that restarts the observer it says nothing more)."""
+    names = bit_names(status & FLAG_MASK)
+    return [n for n in names if n != "RECOVERING"] if len(names) > 1 else names
+
+
+def reaction_of(names: list[str]) -> str:
+    """What the wrapper does for flags ``names``: "u = 0, enable = 0; latched until hydrosmc_init"."""
+    words = []
+    for name in names:
+        if name in REACTIONS:
+            reaction, recovery = REACTIONS[name]
+            text = f"{REACTION_TEXT[reaction]}; {RECOVERY_TEXT[recovery]}"
+            if text not in words:
+                words.append(text)
+    return " / ".join(words) or "none"
+
+
+def scenario_metrics(scenario: Scenario, log: FaultLog, healthy: FaultLog, stroke: float) -> dict:
+    """The JSON of one scenario (the fields issue 12 lists, SI units).
+
+    Flags are the fault and warning bits after the wrapper's start-up recovery
+    (its first fault-free call). ``deviation_at_flag_m``: largest |x_p - x_p
+    of the healthy twin| from the fault's start to the first flag (to the end
+    if never flagged); ``travel_after_flag_m``: largest |x_p(t) - x_p(t_flag)|
+    after the first flag; ``travel_while_faulty_m`` the same until the last
+    fault ends (for a fault that clears, what comes after is control again);
+    ``safe_after_flag``: :func:`safe_after`; ``false_alarm``: a flag before
+    the fault's start (or at all in a healthy run).
+    """
+    start = startup_end(log)
+    flagged = np.nonzero(log.called & ((log.status & FLAG_MASK) != 0)
+                         & (np.arange(len(log.time)) >= start))[0]
+    first = int(flagged[0]) if len(flagged) else None
+    fault_start = scenario.fault_start_s
+    k0 = int(round(fault_start / float(log.time[1] - log.time[0]))) if fault_start is not None \
+        else None
+    deviation = np.abs(log.position - healthy.position)
+    end = len(log.time) if first is None else first + 1
+    contact = (log.position < 0.0) | (log.position > stroke)
+    tau = float(log.time[1] - log.time[0])
+    ends = [fault_window(f, tau)[1] for f in scenario.faults]
+    fault_end = None if not ends else int(min(max(ends), len(log.time)))
+    after = slice(k0, None) if k0 is not None else slice(0, 0)
+    metrics = {
+        "scenario": scenario.name,
+        "experiment": scenario.experiment,
+        "fault_class": scenario.fault_class,
+        "fault_start_s": fault_start,
+        "first_flag_s": None if first is None else float(log.time[first]),
+        "first_flags": [] if first is None else first_flag_names(int(log.status[first])),
+        "detection_time_s": (None if first is None or fault_start is None
+                             else float(log.time[first]) - fault_start),
+        "false_alarm": first is not None and (fault_start is None or log.time[first] < fault_start
+                                              - 1e-9),
+        "deviation_at_flag_m": (float(np.max(deviation[k0:end])) if k0 is not None and end > k0
+                                else 0.0),
+        "travel_after_flag_m": (None if first is None else
+                                float(np.max(np.abs(log.position[first:] - log.position[first])))),
+        "travel_while_faulty_m": (None if first is None or fault_end is None else float(np.max(
+            np.abs(log.position[first:max(first + 1, fault_end)] - log.position[first])))),
+        "max_error_after_fault_m": (float(np.max(np.abs(
+            log.position[after] - log.reference_nominal[after, 0]))) if k0 is not None else None),
+        "end_stop_contact": bool(np.any(contact)),
+        "max_contact_speed_m_s": float(np.max(np.abs(log.velocity[contact]), initial=0.0)),
+        "safe_after_flag": None if first is None else safe_after(log, first),
+        "reaction": reaction_of(first_flag_names(int(log.status[first]))) if first is not None
         else None,
-        "recovery_time_s": seconds, "recovery_band_m": band,
-        "max_error_during_fault_m": float(np.max(np.abs(
-            log.tracking_error[(log.time >= start) & (log.time < end + max(seconds, 0.0))]))),
+        "tags": list(scenario.tags),
+        "healthy_twin_flags": int(np.count_nonzero(
+            healthy.called & ((healthy.status & FLAG_MASK) != 0)
+            & (np.arange(len(healthy.time)) >= startup_end(healthy)))),
+        "status_history": status_history(log, start),
     }
-    return run
+    return metrics
 
 
-def run_all(names=tuple(SCENARIOS), setup=None, library=None) -> dict[str, FaultRun]:
-    """Every scenario of ``names``, sharing one setup and one library."""
-    setup = make_setup("symbolic") if setup is None else setup
-    library = load_library("double") if library is None else library
-    nominal = run_scenario("none", setup, library).log
-    return {name: run_scenario(name, setup, library, nominal=nominal) for name in names}
+class TwinCache:
+    """Healthy twins by (experiment, duration, seed): one run serves every scenario."""
+
+    def __init__(self):
+        self.logs: dict = {}
+
+    def get(self, scenario: Scenario, setup, library, plant) -> FaultLog:
+        key = (scenario.experiment, scenario.duration_s, scenario.seed)
+        if key not in self.logs:
+            self.logs[key] = simulate(scenario.healthy(), setup, library, plant)
+        return self.logs[key]
+
+
+def run_scenario(scenario: Scenario | str | Path, setup, library, plant=None,
+                 twins: TwinCache | None = None) -> ScenarioRun:
+    """Run a scenario (a :class:`Scenario` or its file) and its healthy twin; score it."""
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    plant = build_fault_plant(setup.truth) if plant is None else plant
+    twins = TwinCache() if twins is None else twins
+    healthy = twins.get(scenario, setup, library, plant)
+    log = simulate(scenario, setup, library, plant) if scenario.faults else healthy
+    LOG.info("fault scenario %s (%s)", scenario.name, scenario.source)
+    return ScenarioRun(scenario, log, healthy,
+                       scenario_metrics(scenario, log, healthy, setup.params.stroke))
+
+
+def run_campaign(files, setup, library) -> list[ScenarioRun]:
+    """Every scenario of ``files`` on one setup and library, healthy twins shared."""
+    plant = build_fault_plant(setup.truth)
+    twins = TwinCache()
+    return [run_scenario(path, setup, library, plant, twins) for path in files]

@@ -36,8 +36,10 @@ SAMPLES = (400, RECORDED_SAMPLES + 12 - 700, RECORDED_SAMPLES + 12)
 
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory):
-    rows, modes = record_inputs()
-    return tgt.write_inputs(tmp_path_factory.mktemp("interleave") / "inputs.bin", rows, modes)
+    """Each precision's own closed-loop recording (the model checks hold on it)."""
+    folder = tmp_path_factory.mktemp("interleave")
+    return {p: tgt.write_inputs(folder / f"inputs_{p}.bin", *record_inputs(precision=p))
+            for p in PRECISIONS}
 
 
 def build_interleave(precision: str, root) -> str:
@@ -61,7 +63,8 @@ def test_a_step_of_another_controller_inside_every_instruction_changes_nothing(
     three samples: standstill, motion, fault recovery), B's step run inside
     it leaves A's and B's outputs and memory bit-identical to the runs apart."""
     program = build_interleave(precision, tmp_path)
-    done = subprocess.run([program, str(inputs), *map(str, SAMPLES)], capture_output=True,
+    done = subprocess.run([program, str(inputs[precision]), *map(str, SAMPLES)],
+                          capture_output=True,
                           text=True, timeout=600, check=False)
     report = done.stdout + done.stderr
     assert done.returncode == 0, report

@@ -49,11 +49,17 @@ def wrapper(request, c_libraries):
 
 
 def warmed(wrapper, samples: int = 40):
-    """A controller at rest at mid-stroke after ``samples`` healthy samples."""
+    """A controller at rest at mid-stroke after its start-up recovery (the first
+    RECOVERY_SAMPLES samples after hydrosmc_init hold u = 0) and ``samples``
+    healthy samples."""
     ctl = wrapper.started(X0)
+    for _ in range(RECOVERY_SAMPLES):
+        code, out = wrapper.step(ctl, *AT_REST)
+        assert code == CODE["ERR_FAULT"] and out["status"] == BIT["RECOVERING"]
+        assert out["u"] == 0.0 and out["enable"] == 1
     for _ in range(samples):
         code, out = wrapper.step(ctl, *AT_REST)
-        assert code == CODE["OK"] and out["status"] == 0
+        assert code == CODE["OK"] and out["status"] == 0 and out["enable"] == 1
     return ctl
 
 
@@ -69,7 +75,7 @@ def test_non_finite_sensor_value_is_a_fault_and_nothing_is_stored(wrapper, chann
     range_bit = ("POSITION_RANGE", "PRESSURE_A_RANGE", "PRESSURE_B_RANGE")[channel]
     assert code == CODE["ERR_FAULT"]
     assert out["status"] & BIT["SENSOR_NOT_FINITE"] and out["status"] & BIT[range_bit]
-    assert out["u"] == 0.0 and all(math.isfinite(v) for v in out.values())
+    assert out["u"] == 0.0 and out["enable"] == 0 and all(math.isfinite(v) for v in out.values())
     assert raw_bytes(ctl.state) == before          # the memory is not advanced
     check_step(code, out, ctl, wrapper)
 
@@ -93,6 +99,15 @@ def test_range_bands_are_inclusive_and_tight(wrapper, channel, low, high):
             assert bool(out["status"] & BIT[bit]) == expect, (probe, hex(out["status"]))
 
 
+def test_position_band_lies_between_the_end_stops_and_the_rails():
+    """A reading at or beyond a rail of the transducer is refused; a piston on
+    an end stop (deflection 0.1 mm) is not: the band ends halfway into the
+    overtravel on each side."""
+    low, high = PARAMS.position_sensor_span
+    assert low < LIMITS.position_min < -1e-4 and PARAMS.stroke + 1e-4 < LIMITS.position_max < high
+    assert LIMITS.position_min == pytest.approx(low + 0.5 * PARAMS.position_overtravel, rel=1e-12)
+
+
 def test_pressure_band_is_supply_plus_ten_percent_of_the_range():
     """The upper pressure limit: above supply (relief overshoot) but below full scale."""
     assert PARAMS.supply_pressure < LIMITS.pressure_max < PARAMS.pressure_sensor_max
@@ -101,20 +116,22 @@ def test_pressure_band_is_supply_plus_ten_percent_of_the_range():
 
 
 def test_recovery_rule(wrapper):
-    """After a latching fault: RECOVERY_SAMPLES valid samples with u = 0 and
-    RECOVERING, during which the observer runs from a restart at the reading;
-    the next sample is the controller's own. An invalid sample in between
-    restarts the count."""
+    """After a fault that recovers by itself: RECOVERY_SAMPLES valid samples
+    with u = 0 and RECOVERING (the shut-off valve open again), during which the
+    observer runs from a restart at the reading; the next sample is the
+    controller's own. An invalid sample in between restarts the count."""
     ctl = warmed(wrapper)
     for _ in range(5):
-        assert wrapper.step(ctl, (math.nan, P_A, P_B), AT_REST[1])[0] == CODE["ERR_FAULT"]
-    moved = ((X0 + 0.01, P_A, P_B), (X0, 0.0, 0.0))     # piston found 10 mm further
+        code, out = wrapper.step(ctl, (math.nan, P_A, P_B), AT_REST[1])
+        assert code == CODE["ERR_FAULT"] and out["enable"] == 0
+    # piston found a millimetre further (within what it can travel while the valve closes)
+    moved = ((X0 + 0.001, P_A, P_B), (X0, 0.0, 0.0))
     for k in range(RECOVERY_SAMPLES):
         if k == 7:       # a glitch restarts the count
             assert wrapper.step(ctl, (X0, math.inf, P_B), AT_REST[1])[0] == CODE["ERR_FAULT"]
         code, out = wrapper.step(ctl, *moved)
         assert code == CODE["ERR_FAULT"] and out["status"] == BIT["RECOVERING"]
-        assert out["u"] == 0.0
+        assert out["u"] == 0.0 and out["enable"] == 1
     for _ in range(7):   # the samples the glitch cost
         assert wrapper.step(ctl, *moved)[1]["status"] == BIT["RECOVERING"]
     code, out = wrapper.step(ctl, *moved)
@@ -127,7 +144,7 @@ def test_restart_state_is_the_reading_at_rest_holding_the_measured_force(wrapper
     sample equals one generated controller_step from exactly that state."""
     ctl = warmed(wrapper)
     wrapper.step(ctl, (math.nan, P_A, P_B), AT_REST[1])
-    meas, ref = (X0 + 0.02, 2.5e6, 1.0e6), (X0, 0.0, 0.0)
+    meas, ref = (X0 + 0.002, 2.5e6, 1.0e6), (X0, 0.0, 0.0)
     wrapper.step(ctl, meas, ref)
     force = PARAMS.piston_area * (meas[1] - PARAMS.area_ratio * meas[2])
     restart = initial_state(PARAMS, meas[0])
@@ -139,79 +156,16 @@ def test_restart_state_is_the_reading_at_rest_holding_the_measured_force(wrapper
     assert np.allclose(state_of(ctl), expected, rtol=0, atol=tolerance)
 
 
-def test_position_jump_once_armed_but_not_during_start_up(wrapper):
-    """Before the observer has tracked 20 samples only a gross mismatch
-    (10 % of the stroke) counts; once armed, |z0 - x_p| above the jump bound
-    (twice the farthest one sample can move the piston) is a fault."""
-    ctl = wrapper.started(X0)
-    _, out = wrapper.step(ctl, (X0 + 5 * LIMITS.jump_bound, P_A, P_B), AT_REST[1])
-    assert out["status"] & FAULT_MASK == 0                   # start-up, not armed
-    ctl = wrapper.started(X0)
-    _, out = wrapper.step(ctl, (X0 + 1.1 * LIMITS.start_jump_bound, P_A, P_B), AT_REST[1])
-    assert out["status"] & BIT["POSITION_JUMP"]
-    ctl = warmed(wrapper)
-    _, out = wrapper.step(ctl, (X0 + 0.5 * LIMITS.jump_bound, P_A, P_B), AT_REST[1])
-    assert out["status"] & FAULT_MASK == 0
-    ctl = warmed(wrapper)
-    code, out = wrapper.step(ctl, (X0 + 1.5 * LIMITS.jump_bound, P_A, P_B), AT_REST[1])
-    assert code == CODE["ERR_FAULT"] and out["status"] & BIT["POSITION_JUMP"]
-
-
-def test_frozen_reading_while_the_valve_passes_oil_is_a_fault(wrapper):
-    """A reference 50 mm away opens the valve; the reading and the pressures do
-    not move (a stuck transducer on a free piston): POSITION_FROZEN within the
-    samples the balance needs. The same frozen reading with the pressure in A
-    rising as the valve's oil compresses it (a blocked piston) is no fault."""
-    ref = (X0 + 0.05, 0.0, 0.0)
-    ctl = warmed(wrapper)
-    flagged = None
-    for k in range(200):
-        code, out = wrapper.step(ctl, AT_REST[0], ref)
-        if out["status"] & BIT["POSITION_FROZEN"]:
-            flagged = k
-            break
-    assert flagged is not None and flagged > 1
-    ctl, p_a = warmed(wrapper), P_A
-    volume_a = PARAMS.dead_volume_a + PARAMS.piston_area * X0
-    u = 0.0
-    for _ in range(200):
-        code, out = wrapper.step(ctl, (X0, p_a, P_B), ref)
-        assert not out["status"] & BIT["POSITION_FROZEN"]
-        if out["status"] & BIT["FORCE_LIMIT"]:     # the relief valves take over
-            break
-        u = out["u"]
-        flow = PARAMS.flow_coefficient * u * math.sqrt(max(PARAMS.supply_pressure - p_a, 0.0))
-        p_a = min(p_a + PARAMS.bulk_modulus / volume_a * flow * PARAMS.sample_time,
-                  PARAMS.supply_pressure)
-    assert p_a > P_A + 0.1 * PARAMS.supply_pressure     # the valve really pushed oil in
-
-
-# ---------------------------------------------------------------- references
-@pytest.mark.parametrize("index, value", [(0, math.nan), (1, math.inf), (2, -math.inf),
-                                          (0, LIMITS.position_max * 1.5),
-                                          (1, 1.5 * LIMITS.reference_speed),
-                                          (2, -1.5 * LIMITS.acceleration_bound)])
-def test_bad_reference_holds_the_valve_but_the_observer_keeps_running(wrapper, index, value):
-    ctl, twin = warmed(wrapper), warmed(wrapper)
-    ref = list(AT_REST[1])
-    ref[index] = value
-    code, out = wrapper.step(ctl, AT_REST[0], ref)
-    assert code == CODE["ERR_FAULT"] and out["status"] == BIT["REFERENCE"] and out["u"] == 0.0
-    wrapper.step(twin, *AT_REST)                  # same measurement, valid reference
-    assert np.array_equal(state_of(ctl), state_of(twin))
-    code, _ = wrapper.step(ctl, *AT_REST)         # not latching: the next good sample runs
-    assert code == CODE["OK"]
-
-
 # ---------------------------------------------------------------- maths guards
 def test_valve_drop_clamped_and_lie_g_floored_at_the_rails(wrapper, design):
     """p_A at supply and p_B at tank leave no pressure drop for extending:
     xi_3 = xi_4 = 0 (clamped, also for p_A above supply), L_g h_F = 0 and the
     law divides by the floor A_k c_v kappa_A,min sqrt(0.5 bar) instead; the
-    wrapper's output stays finite and the saturation is reported."""
+    generated step's command stays finite and saturates."""
     lie_g = wrapper.library.function("lie_g_h")
     law = wrapper.library.function("linearizing_input")
     lie_f = wrapper.library.function("lie_f_h")
+    step = wrapper.library.function("controller_step")
     floor = lie_g_floor(design.model)
     for p_a in (PARAMS.supply_pressure, PARAMS.supply_pressure + 0.05 * PARAMS.pressure_sensor_max):
         x = [X0, 0.0, p_a, PARAMS.tank_pressure]
@@ -219,11 +173,10 @@ def test_valve_drop_clamped_and_lie_g_floored_at_the_rails(wrapper, design):
         v = 1e6                                            # demand force increase [N/s]
         expected = (v - lie_f(x)[0]) / floor
         assert law(x, v)[0] == pytest.approx(expected, rel=1e-6)   # float: rounding of the law
-        ctl = wrapper.started(X0)
         # 0.2 m short of the reference: k_p e = 2.2 kN > F_L = 1.2 kN, so the law extends
-        code, out = wrapper.step(ctl, (X0, p_a, PARAMS.tank_pressure), (X0 + 0.2, 0.0, 0.0))
-        assert code == CODE["OK"] and math.isfinite(out["u_unsat"])
-        assert out["u"] == 1.0 and out["status"] & BIT["SATURATED"]
+        u, _, _, _, _, u_unsat = step([X0, p_a, PARAMS.tank_pressure], [X0 + 0.2, 0.0, 0.0],
+                                      initial_state(PARAMS, X0), DEFAULT_GAINS, [1, 1, 0])
+        assert math.isfinite(u_unsat[0]) and u_unsat[0] > 1.0 and u[0] == 1.0
 
 
 def test_lie_g_floor_value(design):

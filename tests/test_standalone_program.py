@@ -1,7 +1,8 @@
 """Experiment 2 in closed loop with generated C: standalone program vs Python drivers.
 
 The standalone C program (rendered from tests/support/standalone_main.c.in)
-runs hydrosmc_step against the generated design plant for 2 s and prints CSV.
+runs hydrosmc_step against the generated design plant, with u through the
+valve's data-sheet lag (support.standalone.SpoolLag), for 2 s and prints CSV.
 The same run is driven from Python through ctypes (must be identical), and
 from the casadi.Functions (the symbolic reference). The float controller is
 run against the double plant to measure the accuracy lost by single precision.
@@ -14,9 +15,18 @@ import numpy as np
 import pytest
 
 from cbuild import compiler
+from codegen.safety import RECOVERY_SAMPLES, STATUS_BITS
 from design.controller import initial_state
 from support.codegen import PRECISIONS, object_dir
-from support.standalone import CSV_COLUMNS, SinusoidRun, render_standalone_main, sinusoid_signals
+from support.standalone import (
+    CSV_COLUMNS,
+    SinusoidRun,
+    SpoolLag,
+    render_standalone_main,
+    sinusoid_signals,
+)
+
+RECOVERING = 1 << STATUS_BITS["RECOVERING"][0]
 
 RUN = SinusoidRun()   # the design's default gains, as shipped in hydrosmc_default_params
 SETTLED = 1.0         # [s] metrics after the start-up transient
@@ -53,35 +63,41 @@ def run_ctypes(controller_library, plant_library, params, start_shift=0.0,
     x = np.array(run.initial_plant_state(params), dtype=float) + [start_shift, 0, 0, 0]
     if plant_library.precision == "float":
         x = x.astype(np.float32).astype(float)
+    valve = SpoolLag(params)
     rows = []
     for k in range(run.samples(params)):
         t, x_d, dx_d, ddx_d = sinusoid_signals(run, params.sample_time, k)
         reading = x[0] if position_noise is None else x[0] + position_noise[k]
-        code, out = controller.step([reading, x[2], x[3]], [x_d, dx_d, ddx_d], run.modes)
-        assert code == 0
+        code, out = controller.step([reading, x[2], x[3]], [x_d, dx_d, ddx_d], run.modes, k)
+        assert code == 0 or (k < RECOVERY_SAMPLES and out["status"] == RECOVERING)
         stored_x_d = controller_library.real(x_d).value     # as the C input struct holds it
         rows.append([t, stored_x_d, *x, out["u"], out["v_hat"], out["F_ext_hat"], out["F_r_hat"],
                      out["status"]])
         f_r, = friction(x[1], params.friction_viscous, params.friction_coulomb)
-        x, = plant(x, out["u"], run.load, f_r)
+        x, = plant(x, valve.opening(out["u"]), run.load, f_r)
     table = np.array(rows)
     return {name: table[:, i] for i, name in enumerate(CSV_COLUMNS)}
 
 
 def run_symbolic(design, params) -> dict[str, np.ndarray]:
-    """The same loop with the casadi.Functions (no C)."""
-    state = initial_state(params, RUN.offset)
+    """The same loop with the casadi.Functions (no C), started as the wrapper
+    starts: the observer at the first reading holding the measured force
+    (z2 = -F_L / m_k), u = 0 for the recovery samples."""
     x = np.array(RUN.initial_plant_state(params))
+    state = initial_state(params, x[0])
+    state[2] = -(params.piston_area * (x[2] - params.area_ratio * x[3])) / params.moving_mass
     gains, modes = RUN.gains(params), np.array(RUN.modes, dtype=float)
+    valve = SpoolLag(params)
     rows = []
     for k in range(RUN.samples(params)):
         t, x_d, dx_d, ddx_d = sinusoid_signals(RUN, params.sample_time, k)
         outputs = design.controller_step([x[0], x[2], x[3]], [x_d, dx_d, ddx_d], state, gains,
                                          modes)
         u, state, v_hat, f_ext_hat, f_r_hat, _ = (np.array(v).ravel() for v in outputs)
-        rows.append([t, x_d, *x, u[0], v_hat[0], f_ext_hat[0], f_r_hat[0], np.nan])
+        command = 0.0 if k < RECOVERY_SAMPLES else u[0]
+        rows.append([t, x_d, *x, command, v_hat[0], f_ext_hat[0], f_r_hat[0], np.nan])
         f_r = float(design.friction_model(x[1], params.friction_viscous, params.friction_coulomb))
-        x = np.array(design.plant_step(x, u[0], RUN.load, f_r)).ravel()
+        x = np.array(design.plant_step(x, valve.opening(command), RUN.load, f_r)).ravel()
     table = np.array(rows)
     return {name: table[:, i] for i, name in enumerate(CSV_COLUMNS)}
 

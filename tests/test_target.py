@@ -44,12 +44,13 @@ def measured(build_root):
 
 @pytest.fixture(scope="module")
 def inputs(build_root, measured):
-    return build_root / "runs" / "recorded_inputs.bin"
+    """The recorded inputs of each precision (each from its own closed loop)."""
+    return {p: build_root / "runs" / bench_target.recorded_inputs_name(p) for p in PRECISIONS}
 
 
 @pytest.fixture(scope="module")
 def hosts(build_root, inputs):
-    return {p: tgt.run_replay(tgt.build_replay(default_out_dir(p), None, build_root), inputs,
+    return {p: tgt.run_replay(tgt.build_replay(default_out_dir(p), None, build_root), inputs[p],
                               build_root / "runs") for p in PRECISIONS}
 
 
@@ -121,7 +122,7 @@ def test_m4f_results_do_not_depend_on_the_optimization_level(flags, build_root, 
     """The same bits at -O0, -Os and in GNU mode at -O1."""
     build = tgt.build_replay(default_out_dir("float"), tgt.BOARDS["cortex-m4f"], build_root,
                              flags)
-    replay = tgt.run_replay(build, inputs, build_root / "runs")
+    replay = tgt.run_replay(build, inputs["float"], build_root / "runs")
     assert len(tgt.differing_steps(hosts["float"].records, replay.records)) == 0
 
 
@@ -138,7 +139,7 @@ def test_without_the_pragma_the_risky_flags_change_the_results(build_root, input
     build = tgt.build_replay(folder, tgt.BOARDS["cortex-m4f"], build_root,
                              bench_target.RISKY_FLAGS)
     assert tgt.fused_operations(build.objects, build.board) > 0
-    replay = tgt.run_replay(build, inputs, build_root / "runs")
+    replay = tgt.run_replay(build, inputs["float"], build_root / "runs")
     assert len(tgt.differing_steps(hosts["float"].records, replay.records)) > 0
 
 

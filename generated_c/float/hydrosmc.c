@@ -22,17 +22,19 @@
 /* The wrapper hands its values to the generated code by pointer, so both
  * must use the same floating type (fails to compile otherwise). */
 typedef char hydrosmc_real_is_casadi_real[(sizeof(hydrosmc_real) == sizeof(casadi_real)) ? 1 : -1];
-/* The parameter checksum reads hydrosmc_params as whole 32-bit words. */
-typedef char hydrosmc_params_are_words[((sizeof(hydrosmc_params) % 4u) == 0u) ? 1 : -1];
+/* The parameter checksum reads hydrosmc_params as 9 whole 32-bit words. */
+typedef char hydrosmc_params_are_words[(sizeof(hydrosmc_params) == 36u) ? 1 : -1];
 
 #define HYDROSMC_MAX(a, b) (((a) > (b)) ? (a) : (b))
 /* 0 and 1 as hydrosmc_real literals: reals are compared with and assigned
  * reals only (MISRA C:2012 10.3, 10.4). */
 #define HYDROSMC_ZERO 0.0f
 #define HYDROSMC_ONE 1.0f
-/* last_x_p after init or an invalid reading: differs from every valid
- * reading, so the next one restarts the oil balance of the frozen check. */
-#define HYDROSMC_NO_READING (HYDROSMC_POSITION_MAX + 1)
+#define HYDROSMC_TWO 2.0f
+/* last_x_p and last_x_d when there is no previous value (after init, after
+ * a reference that was not finite): finite, and farther than any bound from
+ * every valid reading or reference. */
+#define HYDROSMC_NO_READING (HYDROSMC_POSITION_MAX + HYDROSMC_STROKE)
 
 /* Work memory of the generated functions, sized at compile time from the
  * generated *_SZ_* macros (the largest over the functions used here). It is
@@ -54,15 +56,25 @@ typedef char hydrosmc_params_are_words[((sizeof(hydrosmc_params) % 4u) == 0u) ? 
  * it; compilers turn it into one load, no library call). */
 #define HYDROSMC_FNV_OFFSET 2166136261u
 #define HYDROSMC_FNV_PRIME 16777619u
+static uint32_t hydrosmc_params_word(const unsigned char *bytes, uint32_t index) {
+  uint32_t word;
+  (void) memcpy((unsigned char *) &word, &bytes[4u * index], sizeof word);
+  return word;
+}
+
+/* Written out word by word (the loop it replaces was not unrolled at -O2). */
 static uint32_t hydrosmc_params_checksum(const hydrosmc_params *params) {
   const unsigned char *bytes = (const unsigned char *) params;
   uint32_t sum = HYDROSMC_FNV_OFFSET;
-  uint32_t word;
-  uint32_t i;
-  for (i = 0u; i < (uint32_t) sizeof(hydrosmc_params); i += 4u) {
-    (void) memcpy((unsigned char *) &word, &bytes[i], sizeof word);
-    sum = (sum ^ word) * HYDROSMC_FNV_PRIME;
-  }
+  sum = (sum ^ hydrosmc_params_word(bytes, 0u)) * HYDROSMC_FNV_PRIME;
+  sum = (sum ^ hydrosmc_params_word(bytes, 1u)) * HYDROSMC_FNV_PRIME;
+  sum = (sum ^ hydrosmc_params_word(bytes, 2u)) * HYDROSMC_FNV_PRIME;
+  sum = (sum ^ hydrosmc_params_word(bytes, 3u)) * HYDROSMC_FNV_PRIME;
+  sum = (sum ^ hydrosmc_params_word(bytes, 4u)) * HYDROSMC_FNV_PRIME;
+  sum = (sum ^ hydrosmc_params_word(bytes, 5u)) * HYDROSMC_FNV_PRIME;
+  sum = (sum ^ hydrosmc_params_word(bytes, 6u)) * HYDROSMC_FNV_PRIME;
+  sum = (sum ^ hydrosmc_params_word(bytes, 7u)) * HYDROSMC_FNV_PRIME;
+  sum = (sum ^ hydrosmc_params_word(bytes, 8u)) * HYDROSMC_FNV_PRIME;
   return sum;
 }
 
@@ -81,22 +93,22 @@ void hydrosmc_default_params(hydrosmc_params *params) {
 }
 
 /* ------------------------------------------------------------------ guards
- * Hand-written, not generated: plain comparisons, no arithmetic that could
- * overflow. isfinite is C99's type-generic macro (no double promotion). */
-
-static hydrosmc_real hydrosmc_abs(hydrosmc_real value) {
-  return (value < HYDROSMC_ZERO) ? -value : value;
-}
+ * Hand-written, not generated: plain comparisons and the design model's
+ * balances. isfinite is C99's type-generic macro (no double promotion). */
+/* ------------------------------------------------------------ detection
+ * (rendered into hydrosmc.c from codegen/templates/hydrosmc_monitor.c.in)
+ * Model-based checks of every sample: the readings' electrical range, the
+ * cycle counter, the reference, the observer's one-sample prediction and the
+ * mass balance of each chamber. Derivations: docs/safety.md. */
 
 /* 1 if lo <= value <= hi (false for NaN). */
 static int hydrosmc_within(hydrosmc_real value, hydrosmc_real lo, hydrosmc_real hi) {
   return (value >= lo) && (value <= hi);
 }
 
-/* 1 if two finite values differ (exactly a != b for finite values, written
- * without comparing reals for equality). */
-static int hydrosmc_differs(hydrosmc_real a, hydrosmc_real b) {
-  return (a < b) || (a > b);
+/* |value|: C99's fabs of the build's type, one instruction on an FPU (exact). */
+static hydrosmc_real hydrosmc_abs(hydrosmc_real value) {
+  return fabsf(value);
 }
 
 /* value clamped to [lo, hi]; *limited set to 1 if it had to be moved.
@@ -114,6 +126,266 @@ static hydrosmc_real hydrosmc_clamp(hydrosmc_real value, hydrosmc_real lo, hydro
     /* inside: unchanged */
   }
   return clamped;
+}
+
+/* |value| clamped to bound (value's sign kept); *limited set if it had to be
+ * moved. Only called on finite values. */
+static hydrosmc_real hydrosmc_clamp_symmetric(hydrosmc_real value, hydrosmc_real bound,
+                                              int *limited) {
+  hydrosmc_real clamped = value;
+  if (!(hydrosmc_abs(value) <= bound)) {
+    *limited = 1;
+    clamped = (value < HYDROSMC_ZERO) ? -bound : bound;
+  }
+  return clamped;
+}
+
+/* Electrical faults of this sample's readings (bits 8..11): not finite, a
+ * position at or beyond a rail of its transducer, a pressure outside its band.
+ * Plain comparisons on the reading alone: flagged in the sample they appear. */
+static uint32_t hydrosmc_range_faults(const hydrosmc_input *input) {
+  uint32_t faults = 0u;
+  const bool x_ok = hydrosmc_within(input->x_p, HYDROSMC_POSITION_MIN, HYDROSMC_POSITION_MAX) != 0;
+  const bool a_ok = hydrosmc_within(input->p_A, HYDROSMC_PRESSURE_MIN, HYDROSMC_PRESSURE_MAX) != 0;
+  const bool b_ok = hydrosmc_within(input->p_B, HYDROSMC_PRESSURE_MIN, HYDROSMC_PRESSURE_MAX) != 0;
+  if (!(x_ok && a_ok && b_ok)) {
+    /* only now which ones (a NaN is outside every band) */
+    if (!isfinite(input->x_p) || !isfinite(input->p_A) || !isfinite(input->p_B)) {
+      faults |= HYDROSMC_STATUS_SENSOR_NOT_FINITE;
+    }
+    if (!x_ok) {
+      faults |= HYDROSMC_STATUS_POSITION_RANGE;
+    }
+    if (!a_ok) {
+      faults |= HYDROSMC_STATUS_PRESSURE_A_RANGE;
+    }
+    if (!b_ok) {
+      faults |= HYDROSMC_STATUS_PRESSURE_B_RANGE;
+    }
+  }
+  return faults;
+}
+
+/* The cycle counter against the last one: one cycle on is normal; exactly two
+ * (one missed) once in HYDROSMC_BRIDGE_SPACING cycles is bridged (*bridge = 1:
+ * the step covers both samples); anything else is TIMING. The first call
+ * after hydrosmc_init only records the counter. */
+static uint32_t hydrosmc_timing(hydrosmc_controller *ctl, const hydrosmc_input *input,
+                                int *bridge) {
+  uint32_t fault = 0u;
+  const uint32_t elapsed = input->cycle - ctl->last_cycle;
+  if (ctl->cycle_known == 0u) {
+    /* nothing to compare with */
+  } else if (elapsed == 1u) {
+    if (ctl->bridge_gap < HYDROSMC_BRIDGE_SPACING) {
+      ctl->bridge_gap += 1u;
+    }
+  } else if ((elapsed == 2u) && (ctl->bridge_gap >= HYDROSMC_BRIDGE_SPACING)
+             && (ctl->recovering == 0u)) {
+    *bridge = 1;
+    ctl->bridge_gap = 0u;
+  } else {
+    fault = HYDROSMC_STATUS_TIMING;
+  }
+  ctl->last_cycle = input->cycle;
+  ctl->cycle_known = 1u;
+  return fault;
+}
+
+/* The reference the controller acts on, into ref[3] (x_d, dx_d, ddx_d). A
+ * reference is accepted if finite, within the speed and acceleration bounds,
+ * within a jump bound of the previous one (if there was one: not after
+ * hydrosmc_init or a non-finite one), inside the soft limits and able to stop
+ * inside them at the soft-limit deceleration. Otherwise the piston is held
+ * where it is (REFERENCE: u = 0, the observer runs on a reference at rest
+ * there) until a valid reference within the jump bound of that position
+ * arrives, so control resumes without a step. */
+static uint32_t hydrosmc_reference(hydrosmc_controller *ctl, const hydrosmc_input *input,
+                                   hydrosmc_real *ref) {
+  const hydrosmc_real x_d = input->x_d;
+  const hydrosmc_real dx_d = input->dx_d;
+  const hydrosmc_real stop = x_d + (HYDROSMC_SOFT_STOP_FACTOR * dx_d * hydrosmc_abs(dx_d));
+  const bool valid = (hydrosmc_within(x_d, HYDROSMC_SOFT_MIN, HYDROSMC_SOFT_MAX) != 0)
+      && (hydrosmc_within(stop, HYDROSMC_SOFT_MIN, HYDROSMC_SOFT_MAX) != 0)
+      && (hydrosmc_abs(dx_d) <= HYDROSMC_REFERENCE_SPEED)
+      && (hydrosmc_abs(input->ddx_d) <= HYDROSMC_ACCELERATION_BOUND)
+      && ((hydrosmc_abs(x_d - ctl->last_x_d) <= HYDROSMC_JUMP_BOUND)
+          || !(ctl->last_x_d < HYDROSMC_NO_READING));
+  uint32_t status = 0u;
+  ctl->last_x_d = isfinite(x_d) ? x_d : HYDROSMC_NO_READING;
+  if (ctl->ref_holding != 0u) {
+    if (valid && (hydrosmc_abs(x_d - ctl->ref_hold) <= HYDROSMC_JUMP_BOUND)) {
+      ctl->ref_holding = 0u;
+    }
+  } else if (!valid) {
+    ctl->ref_holding = 1u;
+    ctl->ref_hold = ctl->last_x_p;
+  } else {
+    /* accepted */
+  }
+  /* what is held is a valid position (the structs are public) */
+  if ((ctl->ref_holding != 0u)
+      && !(hydrosmc_within(ctl->ref_hold, HYDROSMC_POSITION_MIN, HYDROSMC_POSITION_MAX) != 0)) {
+    ctl->ref_hold = HYDROSMC_SOFT_MIN;
+    status = HYDROSMC_STATUS_MEMORY;
+  }
+  if (ctl->ref_holding != 0u) {
+    ref[0] = ctl->ref_hold;
+    ref[1] = HYDROSMC_ZERO;
+    ref[2] = HYDROSMC_ZERO;
+    status |= HYDROSMC_STATUS_REFERENCE;
+  } else {
+    ref[0] = x_d;
+    ref[1] = dx_d;
+    ref[2] = input->ddx_d;
+  }
+  return status;
+}
+
+/* Forget the mass balances' past: the readings become the previous ones, the
+ * spool model starts centred (the valve was held closed), the sums at zero. */
+static void hydrosmc_monitor_reset(hydrosmc_controller *ctl, hydrosmc_real x_p,
+                                   hydrosmc_real p_A, hydrosmc_real p_B) {
+  ctl->last_x_p = x_p;
+  ctl->last_p_A = p_A;
+  ctl->last_p_B = p_B;
+  ctl->spool = HYDROSMC_ZERO;
+  ctl->spool_rate = HYDROSMC_ZERO;
+  ctl->balance_A = HYDROSMC_ZERO;
+  ctl->balance_B = HYDROSMC_ZERO;
+  ctl->flow_sum_A = HYDROSMC_ZERO;
+  ctl->flow_sum_B = HYDROSMC_ZERO;
+  ctl->compression_A = HYDROSMC_ZERO;
+  ctl->compression_B = HYDROSMC_ZERO;
+}
+
+/* The mass balance of both chambers over the sample from the previous valid
+ * readings to (x_p, p_A, p_B), with the valve opening the spool model gives
+ * for the previous command (design/monitor.py; docs/safety.md, "Detection by
+ * models"). Per chamber, in metres of piston travel: the flow part f (tau Q
+ * at the mean opening and the mean pressures' drops), the compression part c
+ * (V/E' dp), the residual e; each sample's e against the noise floor plus
+ * the tolerances of f, c and of the spool's lag, and the leaky sums of e
+ * against the floor plus the tolerances of the sums of f and c. Returns
+ * MASS_BALANCE_A/B for a chamber whose balance is violated, MEMORY if a
+ * threshold is beyond what valid memory produces (the sums were overwritten). */
+static uint32_t hydrosmc_monitor(hydrosmc_controller *ctl, hydrosmc_real x_p, hydrosmc_real p_A,
+                                 hydrosmc_real p_B) {
+  const hydrosmc_real u = ctl->last_u;
+  const hydrosmc_real spool_0 = ctl->spool;
+  const hydrosmc_real rate_0 = ctl->spool_rate;
+  const hydrosmc_real spool = (HYDROSMC_SPOOL_A11 * spool_0) + (HYDROSMC_SPOOL_A12 * rate_0)
+      + (HYDROSMC_SPOOL_B1 * u);
+  const hydrosmc_real opening = 0.5f * (spool_0 + spool);
+  const hydrosmc_real change = hydrosmc_abs(spool - spool_0);
+  const hydrosmc_real mean_A = 0.5f * (ctl->last_p_A + p_A);
+  const hydrosmc_real mean_B = 0.5f * (ctl->last_p_B + p_B);
+  const hydrosmc_real g_A = HYDROSMC_COMPLIANCE_A0 + (HYDROSMC_COMPLIANCE_X * x_p);
+  const hydrosmc_real g_B = HYDROSMC_COMPLIANCE_B0
+      + (HYDROSMC_COMPLIANCE_X * (HYDROSMC_STROKE - x_p));
+  const hydrosmc_real dx = x_p - ctl->last_x_p;
+  const hydrosmc_real c_A = g_A * (p_A - ctl->last_p_A);
+  const hydrosmc_real c_B = g_B * (p_B - ctl->last_p_B);
+  hydrosmc_real drop_A = mean_A - HYDROSMC_TANK_PRESSURE;
+  hydrosmc_real drop_B = HYDROSMC_SUPPLY_PRESSURE - mean_B;
+  hydrosmc_real root_A;
+  hydrosmc_real root_B;
+  hydrosmc_real f_A;
+  hydrosmc_real f_B;
+  hydrosmc_real e_A;
+  hydrosmc_real e_B;
+  hydrosmc_real floor_A;
+  hydrosmc_real floor_B;
+  hydrosmc_real bound_A;
+  hydrosmc_real bound_B;
+  uint32_t faults = 0u;
+  /* pressure drops (5)-(6) at the mean pressures, clamped at zero as in design/model.py */
+  if (opening >= HYDROSMC_ZERO) {
+    drop_A = HYDROSMC_SUPPLY_PRESSURE - mean_A;
+    drop_B = mean_B - HYDROSMC_TANK_PRESSURE;
+  }
+  root_A = sqrtf((drop_A > HYDROSMC_ZERO) ? drop_A : HYDROSMC_ZERO);
+  root_B = sqrtf((drop_B > HYDROSMC_ZERO) ? drop_B : HYDROSMC_ZERO);
+  f_A = HYDROSMC_FLOW_GAIN_A * opening * root_A;
+  f_B = -HYDROSMC_FLOW_GAIN_B * opening * root_B;
+  e_A = (dx + c_A) - f_A;
+  e_B = (c_B - dx) - f_B;
+  floor_A = HYDROSMC_NOISE_POSITION + (HYDROSMC_NOISE_PRESSURE * g_A);
+  floor_B = HYDROSMC_NOISE_POSITION + (HYDROSMC_NOISE_PRESSURE * g_B);
+  ctl->spool_rate = (HYDROSMC_SPOOL_A21 * spool_0) + (HYDROSMC_SPOOL_A22 * rate_0)
+      + (HYDROSMC_SPOOL_B2 * u);
+  ctl->spool = spool;
+  ctl->balance_A = (HYDROSMC_LEAK * ctl->balance_A) + e_A;
+  ctl->balance_B = (HYDROSMC_LEAK * ctl->balance_B) + e_B;
+  ctl->flow_sum_A = (HYDROSMC_LEAK * ctl->flow_sum_A) + f_A;
+  ctl->flow_sum_B = (HYDROSMC_LEAK * ctl->flow_sum_B) + f_B;
+  ctl->compression_A = (HYDROSMC_LEAK * ctl->compression_A) + c_A;
+  ctl->compression_B = (HYDROSMC_LEAK * ctl->compression_B) + c_B;
+  ctl->last_x_p = x_p;
+  ctl->last_p_A = p_A;
+  ctl->last_p_B = p_B;
+  /* the spool's lag error: its change this sample times the edge's flow gain */
+  bound_A = floor_A + (HYDROSMC_FLOW_TOLERANCE * hydrosmc_abs(f_A))
+      + (HYDROSMC_COMPLIANCE_TOLERANCE * hydrosmc_abs(c_A))
+      + (HYDROSMC_LAG_TOLERANCE * HYDROSMC_FLOW_GAIN_A * change * root_A);
+  bound_B = floor_B + (HYDROSMC_FLOW_TOLERANCE * hydrosmc_abs(f_B))
+      + (HYDROSMC_COMPLIANCE_TOLERANCE * hydrosmc_abs(c_B))
+      + (HYDROSMC_LAG_TOLERANCE * HYDROSMC_FLOW_GAIN_B * change * root_B);
+  if (!(hydrosmc_abs(e_A) <= bound_A)) {
+    faults |= HYDROSMC_STATUS_MASS_BALANCE_A;
+  }
+  if (!(hydrosmc_abs(e_B) <= bound_B)) {
+    faults |= HYDROSMC_STATUS_MASS_BALANCE_B;
+  }
+  bound_A = floor_A + (HYDROSMC_FLOW_TOLERANCE * hydrosmc_abs(ctl->flow_sum_A))
+      + (HYDROSMC_COMPLIANCE_TOLERANCE * hydrosmc_abs(ctl->compression_A))
+      + (HYDROSMC_LAG_TOLERANCE * hydrosmc_abs(f_A));
+  bound_B = floor_B + (HYDROSMC_FLOW_TOLERANCE * hydrosmc_abs(ctl->flow_sum_B))
+      + (HYDROSMC_COMPLIANCE_TOLERANCE * hydrosmc_abs(ctl->compression_B))
+      + (HYDROSMC_LAG_TOLERANCE * hydrosmc_abs(f_B));
+  if (!(hydrosmc_abs(ctl->balance_A) <= bound_A)) {
+    faults |= HYDROSMC_STATUS_MASS_BALANCE_A;
+  }
+  if (!(hydrosmc_abs(ctl->balance_B) <= bound_B)) {
+    faults |= HYDROSMC_STATUS_MASS_BALANCE_B;
+  }
+  if (!((bound_A <= HYDROSMC_BALANCE_BOUND_MAX) && (bound_B <= HYDROSMC_BALANCE_BOUND_MAX))) {
+    /* a threshold no valid memory gives: the monitor's memory was overwritten
+     * (what it just stored from it may be infinite): start it afresh */
+    faults = HYDROSMC_STATUS_MEMORY;
+    hydrosmc_monitor_reset(ctl, x_p, p_A, p_B);
+  }
+  return faults;
+}
+
+/* The model checks of a valid sample once the observer runs: the observer's
+ * one-sample prediction z0 against the reading (POSITION_JUMP, always armed)
+ * and the mass balances, over two half samples when a missed cycle is
+ * bridged (the readings in between interpolated). */
+static uint32_t hydrosmc_model_faults(hydrosmc_controller *ctl, const hydrosmc_input *input,
+                                      int bridge) {
+  uint32_t faults = 0u;
+  if (!(hydrosmc_abs(ctl->state.z0 - input->x_p) <= (bridge != 0 ? HYDROSMC_TWO : HYDROSMC_ONE)
+        * HYDROSMC_JUMP_BOUND)) {
+    faults |= HYDROSMC_STATUS_POSITION_JUMP;
+  }
+  if (bridge != 0) {
+    faults |= hydrosmc_monitor(ctl, 0.5f * (ctl->last_x_p + input->x_p),
+                               0.5f * (ctl->last_p_A + input->p_A),
+                               0.5f * (ctl->last_p_B + input->p_B));
+  }
+  faults |= hydrosmc_monitor(ctl, input->x_p, input->p_A, input->p_B);
+  return faults;
+}
+
+/* The sum of the monitor's and the reference's reals, finite exactly when
+ * each is (an infinity or NaN anywhere makes it infinite or NaN; finite
+ * values are bounded by the monitor's own construction). */
+static hydrosmc_real hydrosmc_bookkeeping_sum(const hydrosmc_controller *ctl) {
+  return ctl->last_x_p + ctl->last_p_A + ctl->last_p_B + ctl->last_u + ctl->last_x_d
+      + ctl->ref_hold + ctl->spool + ctl->spool_rate + ctl->balance_A
+      + ctl->balance_B + ctl->flow_sum_A + ctl->flow_sum_B + ctl->compression_A
+      + ctl->compression_B;
 }
 
 /* Hydraulic force A_k (p_A - alpha p_B) [N] of the measured pressures, (9). */
@@ -176,11 +448,11 @@ uint32_t hydrosmc_params_problems(const hydrosmc_params *params) {
 static int hydrosmc_state_valid(const hydrosmc_state *state) {
   return (true
       && (hydrosmc_within(state->z0, HYDROSMC_POSITION_MIN, HYDROSMC_POSITION_MAX) != 0)
-      && (hydrosmc_within(state->z1, -HYDROSMC_VELOCITY_BOUND, HYDROSMC_VELOCITY_BOUND) != 0)
-      && (hydrosmc_within(state->z2, -HYDROSMC_ACCELERATION_BOUND, HYDROSMC_ACCELERATION_BOUND) != 0)
-      && (hydrosmc_within(state->z3, -HYDROSMC_JERK_BOUND, HYDROSMC_JERK_BOUND) != 0)
+      && (hydrosmc_abs(state->z1) <= HYDROSMC_VELOCITY_BOUND)
+      && (hydrosmc_abs(state->z2) <= HYDROSMC_ACCELERATION_BOUND)
+      && (hydrosmc_abs(state->z3) <= HYDROSMC_JERK_BOUND)
       && (hydrosmc_within(state->filter_x_prev, HYDROSMC_POSITION_MIN, HYDROSMC_POSITION_MAX) != 0)
-      && (hydrosmc_within(state->filter_v_prev, -HYDROSMC_VELOCITY_BOUND, HYDROSMC_VELOCITY_BOUND) != 0)) ? 1 : 0;
+      && (hydrosmc_abs(state->filter_v_prev) <= HYDROSMC_VELOCITY_BOUND)) ? 1 : 0;
 }
 
 int32_t hydrosmc_set_params(hydrosmc_controller *ctl, const hydrosmc_params *params) {
@@ -246,191 +518,105 @@ int32_t hydrosmc_init(hydrosmc_controller *ctl, const hydrosmc_params *params,
   ctl->params = chosen;
   ctl->params_check = hydrosmc_params_checksum(&chosen);
   ctl->state = state;
-  ctl->recovering = 0u;
+  /* Start as after a fault: the first step restarts the observer at its
+   * reading with the measured force, the valve stays closed for the recovery
+   * samples, and the piston is held at x_p0 until a reference near it arrives. */
+  ctl->recovering = 1u;
   ctl->valid_samples = 0u;
-  ctl->tracking_samples = 0u;
+  ctl->latched = 0u;
   ctl->sticky = 0u;
-  ctl->last_x_p = HYDROSMC_NO_READING;
-  ctl->frozen_volume = HYDROSMC_ZERO;
-  ctl->frozen_pressure = HYDROSMC_PRESSURE_MIN;
+  ctl->last_cycle = 0u;
+  ctl->cycle_known = 0u;
+  ctl->bridge_gap = HYDROSMC_BRIDGE_SPACING;
+  ctl->ref_holding = 1u;
   ctl->last_u = HYDROSMC_ZERO;
+  ctl->last_x_d = HYDROSMC_NO_READING;
+  ctl->ref_hold = x_p0;
+  hydrosmc_monitor_reset(ctl, HYDROSMC_NO_READING, HYDROSMC_ZERO, HYDROSMC_ZERO);
   ctl->initialized = HYDROSMC_INITIALIZED;
   return HYDROSMC_OK;
 }
 
-static void hydrosmc_safe_output(hydrosmc_output *output, uint32_t status) {
+/* The safe output: u = HYDROSMC_SAFE_U, the estimates 0, and the drive
+ * enable (0: the load-holding shut-off valve closes). */
+static void hydrosmc_safe_output(hydrosmc_output *output, uint32_t status, int32_t enable) {
   output->u = HYDROSMC_SAFE_U;
   output->v_hat = 0;
   output->F_ext_hat = 0;
   output->F_r_hat = 0;
   output->u_unsat = 0;
+  output->enable = enable;
   output->status = status;
 }
 
-/* Frozen position reading, by the oil balance of chamber A: while the
- * reading stays bit-identical the valve's flow into A (model (4), with the
- * command of the previous sample) must be absorbed by compression,
- * V_A / E' * (p_A - p_A at the last change). What is left over must have
- * moved the piston; more than A_k * HYDROSMC_JUMP_BOUND of it is a reading
- * that does not follow the piston. A piston blocked by a load or an end
- * stop builds up pressure instead and is not flagged; at the hydraulic
- * force limit the relief valves take the flow, so the balance restarts. */
-static void hydrosmc_frozen_check(hydrosmc_controller *ctl, const hydrosmc_input *input,
-                                  uint32_t *faults) {
-  const hydrosmc_real u = ctl->last_u;
-  const hydrosmc_real p_A = input->p_A;
-  const hydrosmc_real force = hydrosmc_hydraulic_force(p_A, input->p_B);
-  const bool stalled = ((u > HYDROSMC_ZERO) && (hydrosmc_pushing_at_limit(force) != 0))
-      || ((u < HYDROSMC_ZERO) && (hydrosmc_pulling_at_limit(force) != 0));
-  hydrosmc_real drop;
-  hydrosmc_real compressed;
-  hydrosmc_real unexplained;
+/* The first valid sample after a fault that recovers by itself (and after
+ * hydrosmc_init): the observer and the filter start at the reading, at rest,
+ * with the load estimate the static balance z2 = -F_L / m_k (the valve was
+ * closed, so the piston is at rest and the measured hydraulic force carries
+ * the load); the mass balances start afresh. The piston was held, so the
+ * reading must be within HYDROSMC_RESTART_BOUND of the last valid one
+ * (POSITION_JUMP otherwise). Sets *failed if the start-up state cannot be
+ * evaluated. */
+static uint32_t hydrosmc_restart(hydrosmc_controller *ctl, const hydrosmc_input *input,
+                                 int *failed) {
   int limited = 0;
-  if ((hydrosmc_differs(input->x_p, ctl->last_x_p) != 0) || stalled) {
-    ctl->frozen_volume = HYDROSMC_ZERO;
-    ctl->frozen_pressure = p_A;
-    return;
-  }
-  if (u >= HYDROSMC_ZERO) {
-    drop = HYDROSMC_SUPPLY_PRESSURE - p_A;
+  uint32_t faults = 0u;
+  const hydrosmc_real force = hydrosmc_hydraulic_force(input->p_A, input->p_B);
+  if (!(hydrosmc_abs(input->x_p - ctl->last_x_p) <= HYDROSMC_RESTART_BOUND)
+      && (ctl->last_x_p < HYDROSMC_NO_READING)) {
+    faults = HYDROSMC_STATUS_POSITION_JUMP;
+  } else if (hydrosmc_initial_state(&ctl->state, input->x_p) != 0) {
+    *failed = 1;
   } else {
-    drop = p_A - HYDROSMC_TANK_PRESSURE;
-  }
-  if (drop < HYDROSMC_ZERO) {
-    drop = HYDROSMC_ZERO;
-  }
-  ctl->frozen_volume = hydrosmc_clamp(
-      ctl->frozen_volume + HYDROSMC_FLOW_COEFFICIENT * u * sqrtf(drop) * HYDROSMC_SAMPLE_TIME,
-      -HYDROSMC_FROZEN_VOLUME_CAP, HYDROSMC_FROZEN_VOLUME_CAP, &limited);
-  compressed = ((HYDROSMC_DEAD_VOLUME_A + (HYDROSMC_PISTON_AREA * input->x_p))
-                / HYDROSMC_BULK_MODULUS) * (p_A - ctl->frozen_pressure);
-  unexplained = ctl->frozen_volume - compressed;
-  if (!(hydrosmc_abs(unexplained) <= HYDROSMC_FROZEN_VOLUME_BOUND)) {
-    *faults |= HYDROSMC_STATUS_POSITION_FROZEN;
-  }
-}
-
-/* Sensor faults of this sample (bits 8..13), from the readings alone and
- * from the readings against the controller memory. Updates the
- * bookkeeping of the frozen and jump checks. */
-static uint32_t hydrosmc_sensor_faults(hydrosmc_controller *ctl, const hydrosmc_input *input) {
-  uint32_t faults = 0;
-  const hydrosmc_real x_p = input->x_p;
-  if (!isfinite(x_p) || !isfinite(input->p_A) || !isfinite(input->p_B)) {
-    faults |= HYDROSMC_STATUS_SENSOR_NOT_FINITE;
-  }
-  if (!hydrosmc_within(x_p, HYDROSMC_POSITION_MIN, HYDROSMC_POSITION_MAX)) {
-    faults |= HYDROSMC_STATUS_POSITION_RANGE;
-  }
-  if (!hydrosmc_within(input->p_A, HYDROSMC_PRESSURE_MIN, HYDROSMC_PRESSURE_MAX)) {
-    faults |= HYDROSMC_STATUS_PRESSURE_A_RANGE;
-  }
-  if (!hydrosmc_within(input->p_B, HYDROSMC_PRESSURE_MIN, HYDROSMC_PRESSURE_MAX)) {
-    faults |= HYDROSMC_STATUS_PRESSURE_B_RANGE;
-  }
-  if (faults != 0u) {
-    /* no oil balance without valid readings: restart it on the next one */
-    ctl->last_x_p = HYDROSMC_NO_READING;
-    if ((faults & HYDROSMC_STATUS_POSITION_RANGE) != 0u) {
-      return faults;
-    }
-  } else {
-    hydrosmc_frozen_check(ctl, input, &faults);
-    ctl->last_x_p = x_p;
-  }
-  /* Jump: the observer's one-sample prediction z0 against the reading.
-   * Armed once the observer has tracked the reading for JUMP_ARM_SAMPLES
-   * samples (its start-up transient from hydrosmc_init may exceed the bound);
-   * before that only a gross mismatch counts. A reading at an end stop
-   * disarms it: the stop's force is not in the observer's model, and its
-   * prediction swings by millimetres while the piston sits at the stop.
-   * Not while recovering: the memory is stale then and is re-initialized. */
-  if (ctl->recovering != 0u) {
-    /* nothing: re-initialized on this sample */
-  } else if ((x_p <= HYDROSMC_END_BAND) || (x_p >= (HYDROSMC_STROKE - HYDROSMC_END_BAND))) {
-    ctl->tracking_samples = 0u;
-  } else {
-    const hydrosmc_real residual = hydrosmc_abs(ctl->state.z0 - x_p);
-    const bool armed = ctl->tracking_samples >= HYDROSMC_JUMP_ARM_SAMPLES;
-    if (!(residual <= (armed ? HYDROSMC_JUMP_BOUND : HYDROSMC_START_JUMP_BOUND))) {
-      faults |= HYDROSMC_STATUS_POSITION_JUMP;
-    }
-    if (residual <= HYDROSMC_JUMP_BOUND) {
-      if (!armed) {
-        ctl->tracking_samples += 1u;
-      }
-    } else if (!armed) {
-      ctl->tracking_samples = 0u;
-    } else {
-      /* armed and outside the bound: reported above */
-    }
+    ctl->state.z2 = hydrosmc_clamp(-force / HYDROSMC_MOVING_MASS, -HYDROSMC_ACCELERATION_BOUND,
+                                   HYDROSMC_ACCELERATION_BOUND, &limited);
+    hydrosmc_monitor_reset(ctl, input->x_p, input->p_A, input->p_B);
   }
   return faults;
-}
-
-/* 1 if the reference is finite and within its limits. */
-static int hydrosmc_reference_valid(const hydrosmc_input *input) {
-  return ((hydrosmc_within(input->x_d, HYDROSMC_POSITION_MIN, HYDROSMC_POSITION_MAX) != 0)
-      && (hydrosmc_within(input->dx_d, -HYDROSMC_REFERENCE_SPEED, HYDROSMC_REFERENCE_SPEED) != 0)
-      && (hydrosmc_within(input->ddx_d, -HYDROSMC_ACCELERATION_BOUND,
-                          HYDROSMC_ACCELERATION_BOUND) != 0)) ? 1 : 0;
-}
-
-/* Re-initialize the observer and the filter at the measured position: the
- * design's start-up state (piston at rest), with the load estimate set to
- * the static balance z2 = -F_L / m_k (the piston was held still by the safe
- * valve command, so the measured hydraulic force carries the load). */
-static int hydrosmc_restart_observer(hydrosmc_controller *ctl, const hydrosmc_input *input) {
-  int limited = 0;
-  const hydrosmc_real force = hydrosmc_hydraulic_force(input->p_A, input->p_B);
-  if (hydrosmc_initial_state(&ctl->state, input->x_p) != 0) {
-    return 1;
-  }
-  ctl->tracking_samples = 0u;
-  ctl->state.z2 = hydrosmc_clamp(-force / HYDROSMC_MOVING_MASS, -HYDROSMC_ACCELERATION_BOUND,
-                                 HYDROSMC_ACCELERATION_BOUND, &limited);
-  return 0;
 }
 
 /* The structs are public: re-check what the PLC program could have
  * overwritten (memory, bookkeeping) before using it. Returns
  * HYDROSMC_STATUS_MEMORY and replaces the memory with the design's start-up
  * state if anything is invalid (nothing invalid stays stored; the first valid
- * sample re-initializes it at the measured position), else 0. Sets *failed
- * if that start-up state cannot be evaluated. */
+ * sample restarts it at the reading), else 0. Sets *failed if that start-up
+ * state cannot be evaluated. */
 static uint32_t hydrosmc_memory_faults(hydrosmc_controller *ctl, int *failed) {
-  if ((hydrosmc_state_valid(&ctl->state) != 0) && isfinite(ctl->last_x_p)
-      && isfinite(ctl->last_u)
-      && (hydrosmc_within(ctl->frozen_volume, -HYDROSMC_FROZEN_VOLUME_CAP,
-                          HYDROSMC_FROZEN_VOLUME_CAP) != 0)
-      && (hydrosmc_within(ctl->frozen_pressure, HYDROSMC_PRESSURE_MIN,
-                          HYDROSMC_PRESSURE_MAX) != 0)
-      && (hydrosmc_abs(ctl->last_u) <= HYDROSMC_ONE)
-      && (ctl->tracking_samples <= HYDROSMC_JUMP_ARM_SAMPLES)
-      && (ctl->valid_samples <= HYDROSMC_RECOVERY_SAMPLES) && (ctl->recovering <= 1u)) {
-    return 0u;
+  uint32_t fault = 0u;
+  if (!((hydrosmc_state_valid(&ctl->state) != 0) && isfinite(hydrosmc_bookkeeping_sum(ctl))
+        && (hydrosmc_abs(ctl->last_u) <= HYDROSMC_ONE)
+        && (ctl->valid_samples <= HYDROSMC_RECOVERY_SAMPLES) && (ctl->recovering <= 1u)
+        && (ctl->cycle_known <= 1u) && (ctl->ref_holding <= 1u)
+        && (ctl->bridge_gap <= HYDROSMC_BRIDGE_SPACING))) {
+    fault = HYDROSMC_STATUS_MEMORY;
+    if (hydrosmc_initial_state(&ctl->state, HYDROSMC_SOFT_MIN) != 0) {
+      *failed = 1;
+    }
+    ctl->last_u = HYDROSMC_ZERO;
+    ctl->last_x_d = HYDROSMC_NO_READING;
+    ctl->ref_hold = HYDROSMC_SOFT_MIN;
+    ctl->ref_holding = 1u;
+    ctl->cycle_known = 0u;
+    ctl->bridge_gap = 0u;
+    ctl->valid_samples = 0u;
+    ctl->recovering = 1u;
+    hydrosmc_monitor_reset(ctl, HYDROSMC_NO_READING, HYDROSMC_ZERO, HYDROSMC_ZERO);
   }
-  if (hydrosmc_initial_state(&ctl->state, HYDROSMC_ZERO) != 0) {
-    *failed = 1;
-    return HYDROSMC_STATUS_MEMORY;
-  }
-  ctl->last_x_p = HYDROSMC_NO_READING;
-  ctl->last_u = HYDROSMC_ZERO;
-  ctl->frozen_volume = HYDROSMC_ZERO;
-  ctl->frozen_pressure = HYDROSMC_PRESSURE_MIN;
-  ctl->tracking_samples = 0u;
-  ctl->valid_samples = 0u;
-  ctl->recovering = 1u;
-  return HYDROSMC_STATUS_MEMORY;
+  return fault;
 }
 
-/* A latching fault: the safe output, and recovery starts over (the memory is
- * re-initialized on the first valid sample). */
-static int hydrosmc_fault(hydrosmc_controller *ctl, hydrosmc_output *output, uint32_t status) {
+/* A fault: the safe output with the shut-off valve closed. A fault that
+ * latches (HYDROSMC_STATUS_LATCHED_MASK) holds until hydrosmc_init; every
+ * other starts the recovery over (the observer restarts on the first valid
+ * sample). */
+static int32_t hydrosmc_fault(hydrosmc_controller *ctl, hydrosmc_output *output,
+                              uint32_t status) {
+  ctl->latched |= status & HYDROSMC_STATUS_LATCHED_MASK;
   ctl->recovering = 1u;
   ctl->valid_samples = 0u;
   ctl->last_u = HYDROSMC_ZERO;
-  hydrosmc_safe_output(output, status | HYDROSMC_STATUS_RECOVERING);
+  hydrosmc_safe_output(output, status | ((ctl->latched != 0u) ? 0u : HYDROSMC_STATUS_RECOVERING),
+                       0);
   return HYDROSMC_ERR_FAULT;
 }
 
@@ -447,12 +633,12 @@ static uint32_t hydrosmc_info_status(const hydrosmc_input *input, const hydrosmc
   return status;
 }
 
-/* Count a computed sample towards recovery; u is the safe value until
- * HYDROSMC_RECOVERY_SAMPLES valid samples have passed, and while the
- * reference is invalid. */
-static int hydrosmc_finish(hydrosmc_controller *ctl, hydrosmc_output *output, uint32_t info,
-                           int reference_ok) {
-  uint32_t status = info;
+/* Count a computed sample towards recovery; u is the safe value (with the
+ * shut-off valve open again) until HYDROSMC_RECOVERY_SAMPLES valid samples
+ * have passed, and while the reference is refused. */
+static int32_t hydrosmc_finish(hydrosmc_controller *ctl, hydrosmc_output *output,
+                               uint32_t status) {
+  int32_t code = HYDROSMC_OK;
   if (ctl->recovering != 0u) {
     ctl->valid_samples += 1u;
     if (ctl->valid_samples > HYDROSMC_RECOVERY_SAMPLES) {
@@ -460,31 +646,32 @@ static int hydrosmc_finish(hydrosmc_controller *ctl, hydrosmc_output *output, ui
       ctl->valid_samples = 0u;
     }
   }
-  if ((ctl->recovering != 0u) || (reference_ok == 0)) {
+  output->enable = 1;
+  if (ctl->recovering != 0u) {
     output->u = HYDROSMC_SAFE_U;
-    if (ctl->recovering != 0u) {
-      status |= HYDROSMC_STATUS_RECOVERING;
-    }
-    if (reference_ok == 0) {
-      status |= HYDROSMC_STATUS_REFERENCE;
-    }
+    output->status = status | HYDROSMC_STATUS_RECOVERING;
+    code = HYDROSMC_ERR_FAULT;
+  } else if ((status & HYDROSMC_STATUS_REFERENCE) != 0u) {
+    output->u = HYDROSMC_SAFE_U;        /* refused reference: the valve holds the piston */
     output->status = status;
-    ctl->last_u = output->u;
-    return HYDROSMC_ERR_FAULT;
+    code = HYDROSMC_ERR_FAULT;
+  } else {
+    output->status = status;
   }
-  output->status = status;
   ctl->last_u = output->u;
-  return HYDROSMC_OK;
+  return code;
 }
 
-/* One evaluation of the generated controller step on this sample's readings
- * and the controller's memory and parameters; the outputs go to *output, the
- * next memory (clamped to its bounds, *limited set if it had to be) to
- * ctl->state. Returns 0, HYDROSMC_STATUS_EVALUATION if the generated function
- * failed, or HYDROSMC_STATUS_NUMERIC if a result is not finite (then nothing
- * is stored: state_next is a separate array, the memory is intact). */
+/* One evaluation of the generated controller step on the readings of *input,
+ * the reference ref[3] and the controller's memory and parameters; the
+ * outputs go to *output, the next memory (clamped to its bounds, *limited set
+ * if it had to be) to ctl->state. Returns 0, HYDROSMC_STATUS_EVALUATION if the
+ * generated function failed, or HYDROSMC_STATUS_NUMERIC if a result is not
+ * finite (then nothing is stored: state_next is a separate array, the memory
+ * is intact). */
 static uint32_t hydrosmc_evaluate(hydrosmc_controller *ctl, const hydrosmc_input *input,
-                                  int reference_ok, hydrosmc_output *output, int *limited) {
+                                  const hydrosmc_real *reference, hydrosmc_output *output,
+                                  int *limited) {
   const casadi_real *arg[HYDROSMC_SZ_ARG];
   casadi_real *res[HYDROSMC_SZ_RES];
   casadi_int iw[HYDROSMC_SZ_IW];
@@ -498,9 +685,9 @@ static uint32_t hydrosmc_evaluate(hydrosmc_controller *ctl, const hydrosmc_input
   meas[0] = input->x_p;
   meas[1] = input->p_A;
   meas[2] = input->p_B;
-  ref[0] = input->x_d;
-  ref[1] = input->dx_d;
-  ref[2] = input->ddx_d;
+  ref[0] = reference[0];
+  ref[1] = reference[1];
+  ref[2] = reference[2];
   state[0] = ctl->state.z0;
   state[1] = ctl->state.z1;
   state[2] = ctl->state.z2;
@@ -519,13 +706,6 @@ static uint32_t hydrosmc_evaluate(hydrosmc_controller *ctl, const hydrosmc_input
   modes[0] = (input->load_compensation != 0) ? 1.0f : 0.0f;
   modes[1] = (input->friction_compensation != 0) ? 1.0f : 0.0f;
   modes[2] = (input->velocity_from_filter != 0) ? 1.0f : 0.0f;
-  if (reference_ok == 0) {
-    /* Hold-here reference: the observer and filter do not depend on it and
-     * keep running; u is replaced by the safe value afterwards. */
-    ref[0] = input->x_p;
-    ref[1] = HYDROSMC_ZERO;
-    ref[2] = HYDROSMC_ZERO;
-  }
   arg[0] = meas;
   arg[1] = ref;
   arg[2] = state;
@@ -540,47 +720,109 @@ static uint32_t hydrosmc_evaluate(hydrosmc_controller *ctl, const hydrosmc_input
   if (hydrosmc_controller_step(arg, res, iw, w, 0) != 0) {
     return HYDROSMC_STATUS_EVALUATION;
   }
-  if (!(true
-        && isfinite(output->u)
-        && isfinite(output->v_hat)
-        && isfinite(output->F_ext_hat)
-        && isfinite(output->F_r_hat)
-        && isfinite(output->u_unsat)
-        && isfinite(state_next[0])
-        && isfinite(state_next[1])
-        && isfinite(state_next[2])
-        && isfinite(state_next[3])
-        && isfinite(state_next[4])
-        && isfinite(state_next[5]))) {
+  /* finite exactly when every output and state is (an infinity or NaN makes
+   * the sum one; finite values far below the float range never overflow it) */
+  if (!isfinite(
+               output->u +
+               output->v_hat +
+               output->F_ext_hat +
+               output->F_r_hat +
+               output->u_unsat +
+               state_next[0] +
+               state_next[1] +
+               state_next[2] +
+               state_next[3] +
+               state_next[4] +
+               state_next[5])) {
     return HYDROSMC_STATUS_NUMERIC;
   }
   /* Observer and filter states clamped to their bounds (hydrosmc.h). */
   ctl->state.z0 = hydrosmc_clamp(state_next[0], HYDROSMC_POSITION_MIN, HYDROSMC_POSITION_MAX, limited);
-  ctl->state.z1 = hydrosmc_clamp(state_next[1], -HYDROSMC_VELOCITY_BOUND, HYDROSMC_VELOCITY_BOUND, limited);
-  ctl->state.z2 = hydrosmc_clamp(state_next[2], -HYDROSMC_ACCELERATION_BOUND, HYDROSMC_ACCELERATION_BOUND, limited);
-  ctl->state.z3 = hydrosmc_clamp(state_next[3], -HYDROSMC_JERK_BOUND, HYDROSMC_JERK_BOUND, limited);
+  ctl->state.z1 = hydrosmc_clamp_symmetric(state_next[1], HYDROSMC_VELOCITY_BOUND, limited);
+  ctl->state.z2 = hydrosmc_clamp_symmetric(state_next[2], HYDROSMC_ACCELERATION_BOUND, limited);
+  ctl->state.z3 = hydrosmc_clamp_symmetric(state_next[3], HYDROSMC_JERK_BOUND, limited);
   ctl->state.filter_x_prev = hydrosmc_clamp(state_next[4], HYDROSMC_POSITION_MIN, HYDROSMC_POSITION_MAX, limited);
-  ctl->state.filter_v_prev = hydrosmc_clamp(state_next[5], -HYDROSMC_VELOCITY_BOUND, HYDROSMC_VELOCITY_BOUND, limited);
+  ctl->state.filter_v_prev = hydrosmc_clamp_symmetric(state_next[5], HYDROSMC_VELOCITY_BOUND, limited);
   return 0u;
+}
+
+/* The controller over a bridged missed cycle: one step on the readings
+ * interpolated to the missed sample (its outputs are not sent: the valve held
+ * the previous command), so the observer integrates over the elapsed time. */
+static uint32_t hydrosmc_bridge(hydrosmc_controller *ctl, const hydrosmc_input *input,
+                                const hydrosmc_real *reference, int *limited) {
+  hydrosmc_input missed = *input;
+  hydrosmc_output discarded;
+  missed.x_p = 0.5f * (ctl->last_x_p + input->x_p);
+  missed.p_A = 0.5f * (ctl->last_p_A + input->p_A);
+  missed.p_B = 0.5f * (ctl->last_p_B + input->p_B);
+  return hydrosmc_evaluate(ctl, &missed, reference, &discarded, limited);
+}
+
+/* Everything from the first valid reading on: restart or model checks,
+ * reference, evaluation. Called with the faults found so far (none). */
+static int32_t hydrosmc_control(hydrosmc_controller *ctl, const hydrosmc_input *input,
+                                hydrosmc_output *output, uint32_t status, int bridge) {
+  hydrosmc_real reference[3];
+  uint32_t faults;
+  uint32_t flags = status;
+  int limited = 0;
+  int failed = 0;
+  /* The observer's last prediction and the balances' last readings belong to
+   * this sample only if the previous one was computed; else restart. */
+  if ((ctl->recovering != 0u) && (ctl->valid_samples == 0u)) {
+    faults = hydrosmc_restart(ctl, input, &failed);
+  } else {
+    faults = hydrosmc_model_faults(ctl, input, bridge);
+  }
+  if (failed != 0) {
+    hydrosmc_safe_output(output, flags | HYDROSMC_STATUS_EVALUATION, 0);
+    return HYDROSMC_ERR_EVALUATION;
+  }
+  if (faults != 0u) {
+    return hydrosmc_fault(ctl, output, flags | faults);
+  }
+  flags |= hydrosmc_reference(ctl, input, reference);
+  if ((flags & HYDROSMC_STATUS_MEMORY) != 0u) {
+    return hydrosmc_fault(ctl, output, flags);
+  }
+  if (bridge != 0) {
+    faults = hydrosmc_bridge(ctl, input, reference, &limited);
+    flags |= HYDROSMC_STATUS_CYCLE_BRIDGED;
+  }
+  if (faults == 0u) {
+    faults = hydrosmc_evaluate(ctl, input, reference, output, &limited);
+  }
+  if (faults == HYDROSMC_STATUS_EVALUATION) {
+    hydrosmc_safe_output(output, flags | HYDROSMC_STATUS_EVALUATION, 0);
+    return HYDROSMC_ERR_EVALUATION;
+  }
+  /* Nothing non-finite leaves or is stored: a non-finite result discards
+   * the whole sample and restarts the observer on the next sample. */
+  if (faults != 0u) {
+    return hydrosmc_fault(ctl, output, flags | faults);
+  }
+  if (limited != 0) {
+    flags |= HYDROSMC_STATUS_STATE_LIMITED;
+  }
+  return hydrosmc_finish(ctl, output, flags | hydrosmc_info_status(input, output));
 }
 
 int32_t hydrosmc_step(hydrosmc_controller *ctl, const hydrosmc_input *input,
                       hydrosmc_output *output) {
   uint32_t status;
   uint32_t faults = 0u;
-  uint32_t failure;
-  int reference_ok;
-  int limited = 0;
+  int bridge = 0;
   int failed = 0;
   if (output == NULL) {
     return HYDROSMC_ERR_NULL;
   }
   if ((ctl == NULL) || (input == NULL)) {
-    hydrosmc_safe_output(output, HYDROSMC_STATUS_EVALUATION);
+    hydrosmc_safe_output(output, HYDROSMC_STATUS_EVALUATION, 0);
     return HYDROSMC_ERR_NULL;
   }
   if (ctl->initialized != HYDROSMC_INITIALIZED) {
-    hydrosmc_safe_output(output, HYDROSMC_STATUS_NOT_INITIALIZED);
+    hydrosmc_safe_output(output, HYDROSMC_STATUS_NOT_INITIALIZED, 0);
     return HYDROSMC_ERR_NOT_INITIALIZED;
   }
   status = ctl->sticky & HYDROSMC_STATUS_PARAMS_REJECTED;
@@ -591,34 +833,23 @@ int32_t hydrosmc_step(hydrosmc_controller *ctl, const hydrosmc_input *input,
   }
   faults |= hydrosmc_memory_faults(ctl, &failed);
   if (failed != 0) {
-    hydrosmc_safe_output(output, status | HYDROSMC_STATUS_EVALUATION);
+    hydrosmc_safe_output(output, status | HYDROSMC_STATUS_EVALUATION, 0);
     return HYDROSMC_ERR_EVALUATION;
   }
-  faults |= hydrosmc_sensor_faults(ctl, input);
-  /* Latching fault: nothing is computed from this sample, the memory is
-   * kept (it is re-initialized on the first valid sample). */
+  /* A latched fault holds until hydrosmc_init: while the piston is held every
+   * model check is satisfied, so nothing here could tell the fault has gone.
+   * (The checks above still run, so no corrupted memory stays stored.) */
+  if ((ctl->latched & HYDROSMC_STATUS_LATCHED_MASK) != 0u) {
+    hydrosmc_safe_output(output, status | faults | (ctl->latched & HYDROSMC_STATUS_LATCHED_MASK),
+                         0);
+    return HYDROSMC_ERR_FAULT;
+  }
+  faults |= hydrosmc_timing(ctl, input, &bridge);
+  faults |= hydrosmc_range_faults(input);
+  /* A fault: nothing is computed from this sample, the memory is kept (the
+   * observer restarts on the first valid sample). */
   if (faults != 0u) {
     return hydrosmc_fault(ctl, output, status | faults);
   }
-  if ((ctl->recovering != 0u) && (ctl->valid_samples == 0u)) {
-    if (hydrosmc_restart_observer(ctl, input) != 0) {
-      hydrosmc_safe_output(output, status | HYDROSMC_STATUS_EVALUATION);
-      return HYDROSMC_ERR_EVALUATION;
-    }
-  }
-  reference_ok = hydrosmc_reference_valid(input);
-  failure = hydrosmc_evaluate(ctl, input, reference_ok, output, &limited);
-  if (failure == HYDROSMC_STATUS_EVALUATION) {
-    hydrosmc_safe_output(output, status | HYDROSMC_STATUS_EVALUATION);
-    return HYDROSMC_ERR_EVALUATION;
-  }
-  /* Nothing non-finite leaves or is stored: a non-finite result discards
-   * the whole sample and restarts the observer on the next sample. */
-  if (failure != 0u) {
-    return hydrosmc_fault(ctl, output, status | failure);
-  }
-  if (limited != 0) {
-    status |= HYDROSMC_STATUS_STATE_LIMITED;
-  }
-  return hydrosmc_finish(ctl, output, status | hydrosmc_info_status(input, output), reference_ok);
+  return hydrosmc_control(ctl, input, output, status, bridge);
 }

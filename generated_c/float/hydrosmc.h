@@ -16,8 +16,10 @@
  *
  *     hydrosmc_controller ctl;
  *     hydrosmc_init(&ctl, NULL, x_p_now);       once, NULL = default parameters
- *     every sample (0.001 s):
+ *     every sample (0.001 s), input.cycle = the PLC's cycle counter:
  *         hydrosmc_step(&ctl, &input, &output);  then send output.u to the valve
+ *                                                and output.enable to the
+ *                                                load-holding shut-off valve
  *
  * Units are SI throughout: m, m/s, Pa, N, s. The valve command u is
  * normalized to [-1, 1].
@@ -64,7 +66,12 @@
  * (hydrosmc_default_params).
  *
  * RUN-TIME INPUTS (hydrosmc_input, every sample): the measurements, the
- * reference and its two derivatives, and the mode flags.
+ * reference and its two derivatives, the mode flags and the PLC's cycle
+ * counter (one more every sample: a missed or repeated cycle is detected).
+ *
+ * OUTPUTS: the valve command u, the drive enable (0: close the load-holding
+ * shut-off valve that blocks both cylinder ports), the estimates, the status
+ * word. A latched fault holds u = 0, enable = 0 until hydrosmc_init.
  */
 #ifndef HYDROSMC_H
 #define HYDROSMC_H
@@ -91,38 +98,54 @@ typedef float hydrosmc_real;
 #define HYDROSMC_ERR_RANGE (-6)              /**< x_p0 of hydrosmc_init is not a valid position */
 
 /* Status word (hydrosmc_output.status), one bit per condition.
- * Bits 0..7: controller conditions, 8..15: sensor faults, 16..23: parameter
- * faults. A FAULT bit (HYDROSMC_STATUS_FAULT_MASK) means u is the safe value
- * HYDROSMC_SAFE_U and hydrosmc_step returned an error code; an INFO bit only
- * reports. Rules and recovery: docs/safety.md. */
+ * Bits 0..7: controller conditions, 8..15: sensor and model faults, 16..23:
+ * parameter faults, 24..31: timing. A FAULT bit (HYDROSMC_STATUS_FAULT_MASK)
+ * means u is the safe value HYDROSMC_SAFE_U and hydrosmc_step returned an
+ * error code; a WARNING bit that the controller acts on a reference it held
+ * or a cycle it bridged (HYDROSMC_OK); an INFO bit only reports. Reactions
+ * and recovery of each bit: docs/safety.md. */
 #define HYDROSMC_STATUS_SATURATED 0x00000001u          /**< bit 0, info: |u_unsat| > 1 or not finite, u clipped to [-1, 1] */
 #define HYDROSMC_STATUS_NOT_INITIALIZED 0x00000002u    /**< bit 1, fault: step called before a successful hydrosmc_init */
 #define HYDROSMC_STATUS_EVALUATION 0x00000004u         /**< bit 2, fault: NULL argument or a generated function returned an error */
-#define HYDROSMC_STATUS_REFERENCE 0x00000008u          /**< bit 3, fault: x_d, dx_d or ddx_d not finite or outside its limits */
+#define HYDROSMC_STATUS_REFERENCE 0x00000008u          /**< bit 3, fault: reference refused (not finite, too fast, a jump, outside the soft limits or unable to stop inside them): the piston is held where it is */
 #define HYDROSMC_STATUS_NUMERIC 0x00000010u            /**< bit 4, fault: the generated step gave a non-finite result; memory kept */
 #define HYDROSMC_STATUS_STATE_LIMITED 0x00000020u      /**< bit 5, info: an observer or filter state was clamped to its bound */
 #define HYDROSMC_STATUS_FORCE_LIMIT 0x00000040u        /**< bit 6, info: measured hydraulic force within 5 % of what supply allows */
 #define HYDROSMC_STATUS_MEMORY 0x00000080u             /**< bit 7, fault: controller memory was not finite or out of its bounds */
 #define HYDROSMC_STATUS_SENSOR_NOT_FINITE 0x00000100u  /**< bit 8, fault: x_p, p_A or p_B is NaN or infinite */
-#define HYDROSMC_STATUS_POSITION_RANGE 0x00000200u     /**< bit 9, fault: x_p not finite or outside the stroke band */
+#define HYDROSMC_STATUS_POSITION_RANGE 0x00000200u     /**< bit 9, fault: x_p at or beyond a rail of its transducer (wire break, short) or not finite */
 #define HYDROSMC_STATUS_PRESSURE_A_RANGE 0x00000400u   /**< bit 10, fault: p_A not finite or outside the valid pressure band */
 #define HYDROSMC_STATUS_PRESSURE_B_RANGE 0x00000800u   /**< bit 11, fault: p_B not finite or outside the valid pressure band */
-#define HYDROSMC_STATUS_POSITION_JUMP 0x00001000u      /**< bit 12, fault: |z_0 - x_p| above the largest one-sample motion */
-#define HYDROSMC_STATUS_POSITION_FROZEN 0x00002000u    /**< bit 13, fault: x_p unchanged while the valve passed oil for more travel than the jump bound */
+#define HYDROSMC_STATUS_POSITION_JUMP 0x00001000u      /**< bit 12, fault: |z_0 - x_p| above the largest one-sample motion, or the reading after a fault is not where the held piston was */
+#define HYDROSMC_STATUS_MASS_BALANCE_A 0x00002000u     /**< bit 13, fault: chamber A's oil balance (valve flow from u, motion, compression) violated beyond noise and tolerances */
 #define HYDROSMC_STATUS_RECOVERING 0x00004000u         /**< bit 14, fault: signals valid again, waiting for the recovery samples */
+#define HYDROSMC_STATUS_MASS_BALANCE_B 0x00008000u     /**< bit 15, fault: chamber B's oil balance violated beyond noise and tolerances */
 #define HYDROSMC_STATUS_PARAMS_REJECTED 0x00010000u    /**< bit 16, info: the last parameter set was refused; previous set in use */
 #define HYDROSMC_STATUS_PARAMS_INVALID 0x00020000u     /**< bit 17, fault: the active parameters (ctl->params) fail the check */
-#define HYDROSMC_STATUS_SENSOR_MASK 0x0000FF00u      /**< all sensor bits */
+#define HYDROSMC_STATUS_TIMING 0x01000000u             /**< bit 24, fault: the cycle counter did not advance by one (a missed, late or repeated cycle) and the gap cannot be bridged */
+#define HYDROSMC_STATUS_CYCLE_BRIDGED 0x02000000u      /**< bit 25, warning: one missed cycle: the controller stepped over both samples (the elapsed time) with the readings interpolated */
+#define HYDROSMC_STATUS_SENSOR_MASK 0x0000FF00u      /**< all sensor and model bits */
 #define HYDROSMC_STATUS_PARAMETER_MASK 0x00FF0000u   /**< all parameter bits */
+#define HYDROSMC_STATUS_TIMING_MASK 0xFF000000u      /**< all timing bits */
 #define HYDROSMC_STATUS_FAULT_MASK (HYDROSMC_STATUS_NOT_INITIALIZED | HYDROSMC_STATUS_EVALUATION | HYDROSMC_STATUS_REFERENCE \
     | HYDROSMC_STATUS_NUMERIC | HYDROSMC_STATUS_MEMORY | HYDROSMC_STATUS_SENSOR_NOT_FINITE \
     | HYDROSMC_STATUS_POSITION_RANGE | HYDROSMC_STATUS_PRESSURE_A_RANGE | HYDROSMC_STATUS_PRESSURE_B_RANGE \
-    | HYDROSMC_STATUS_POSITION_JUMP | HYDROSMC_STATUS_POSITION_FROZEN | HYDROSMC_STATUS_RECOVERING \
-    | HYDROSMC_STATUS_PARAMS_INVALID)
-/** Faults after which the observer is re-initialized and the recovery count restarts. */
-#define HYDROSMC_STATUS_LATCHING_MASK (HYDROSMC_STATUS_NUMERIC | HYDROSMC_STATUS_MEMORY | HYDROSMC_STATUS_SENSOR_NOT_FINITE \
+    | HYDROSMC_STATUS_POSITION_JUMP | HYDROSMC_STATUS_MASS_BALANCE_A | HYDROSMC_STATUS_RECOVERING \
+    | HYDROSMC_STATUS_MASS_BALANCE_B | HYDROSMC_STATUS_PARAMS_INVALID | HYDROSMC_STATUS_TIMING)
+#define HYDROSMC_STATUS_WARNING_MASK (HYDROSMC_STATUS_CYCLE_BRIDGED)
+/** Faults that also drop output.enable (the shut-off valve closes). */
+#define HYDROSMC_STATUS_SHUTOFF_MASK (HYDROSMC_STATUS_NOT_INITIALIZED | HYDROSMC_STATUS_EVALUATION | HYDROSMC_STATUS_NUMERIC \
+    | HYDROSMC_STATUS_MEMORY | HYDROSMC_STATUS_SENSOR_NOT_FINITE | HYDROSMC_STATUS_POSITION_RANGE \
+    | HYDROSMC_STATUS_PRESSURE_A_RANGE | HYDROSMC_STATUS_PRESSURE_B_RANGE | HYDROSMC_STATUS_POSITION_JUMP \
+    | HYDROSMC_STATUS_MASS_BALANCE_A | HYDROSMC_STATUS_MASS_BALANCE_B | HYDROSMC_STATUS_PARAMS_INVALID \
+    | HYDROSMC_STATUS_TIMING)
+/** Faults that recover by themselves: the observer restarts at the reading and
+ *  HYDROSMC_RECOVERY_SAMPLES valid samples pass with u = SAFE_U. */
+#define HYDROSMC_STATUS_RESTART_MASK (HYDROSMC_STATUS_NUMERIC | HYDROSMC_STATUS_MEMORY | HYDROSMC_STATUS_SENSOR_NOT_FINITE \
     | HYDROSMC_STATUS_POSITION_RANGE | HYDROSMC_STATUS_PRESSURE_A_RANGE | HYDROSMC_STATUS_PRESSURE_B_RANGE \
-    | HYDROSMC_STATUS_POSITION_JUMP | HYDROSMC_STATUS_POSITION_FROZEN | HYDROSMC_STATUS_PARAMS_INVALID)
+    | HYDROSMC_STATUS_TIMING)
+/** Faults that latch: u = SAFE_U, enable = 0 until hydrosmc_init. */
+#define HYDROSMC_STATUS_LATCHED_MASK (HYDROSMC_STATUS_POSITION_JUMP | HYDROSMC_STATUS_MASS_BALANCE_A | HYDROSMC_STATUS_MASS_BALANCE_B)
 
 /** Valve command sent on a fault: 0 = spool centred. For the zero-lapped
  *  servo valve both metering edges close, the chambers are locked and the
@@ -130,36 +153,53 @@ typedef float hydrosmc_real;
 #define HYDROSMC_SAFE_U 0
 
 /* Guards (derived from the parameter file by codegen/safety.py; reasons in
- * docs/safety.md). Every measurement and reference outside its band is a
- * fault; every observer state is clamped to its bound. */
-#define HYDROSMC_POSITION_MIN (-0.00469999993f)      /**< valid x_p, x_d, z0 from [m] */
-#define HYDROSMC_POSITION_MAX 0.474700004f           /**< valid x_p, x_d, z0 up to [m] */
-#define HYDROSMC_PRESSURE_MIN (-200000.0f)           /**< valid p_A, p_B from [Pa] */
-#define HYDROSMC_PRESSURE_MAX 7000000.0f             /**< valid p_A, p_B up to [Pa] */
-#define HYDROSMC_VELOCITY_BOUND 17.0728245f          /**< bound of |z1|, |filter_v_prev| [m/s] */
-#define HYDROSMC_REFERENCE_SPEED 1.70728242f         /**< valid |dx_d| up to [m/s] */
-#define HYDROSMC_ACCELERATION_BOUND 6702.0f          /**< bound of |z2|, |ddx_d| [m/s^2] */
-#define HYDROSMC_JERK_BOUND 210549.547f              /**< bound of |z3| [m/s^3] */
-#define HYDROSMC_JUMP_BOUND 0.00170728238f           /**< POSITION_JUMP above |z0 - x_p| once armed [m] */
-#define HYDROSMC_START_JUMP_BOUND 0.0469999984f      /**< ... and before it is armed [m] */
-#define HYDROSMC_JUMP_ARM_SAMPLES 20u                /**< armed after this many residuals within the bound */
-#define HYDROSMC_PUSH_FORCE 1206.35999f              /**< A_k (p_s - alpha p_t) [N] */
-#define HYDROSMC_PULL_FORCE 735.155762f              /**< A_k (alpha p_s - p_t) [N] */
-#define HYDROSMC_FORCE_LIMIT_FRACTION 0.949999988f   /**< FORCE_LIMIT above this share of them */
-#define HYDROSMC_STROKE 0.469999999f                 /**< piston stroke [m] */
-#define HYDROSMC_END_BAND 0.00469999993f             /**< readings this close to an end count as at the stop [m] */
-#define HYDROSMC_PISTON_AREA 0.00020106f             /**< A_k [m^2] */
-#define HYDROSMC_AREA_RATIO 0.609399974f             /**< alpha [-] */
-#define HYDROSMC_MOVING_MASS 0.600000024f            /**< m_k [kg] */
-#define HYDROSMC_PARAMETER_LIMIT 9.99999996e+11f     /**< largest run-time parameter */
-#define HYDROSMC_RECOVERY_SAMPLES 20u                /**< valid samples with u = SAFE_U after a latching fault */
-#define HYDROSMC_FROZEN_VOLUME_BOUND 1.38919836e-06f /**< POSITION_FROZEN above this unexplained oil volume [m^3] */
-#define HYDROSMC_FROZEN_VOLUME_CAP 4.28579006e-06f   /**< clamp of the running volume [m^3] */
-#define HYDROSMC_FLOW_COEFFICIENT 4.27000018e-08f    /**< c_v [m^4/(s sqrt(N))] */
-#define HYDROSMC_SUPPLY_PRESSURE 6000000.0f          /**< p_s [Pa] */
-#define HYDROSMC_TANK_PRESSURE 0.0f                  /**< p_t [Pa] */
-#define HYDROSMC_DEAD_VOLUME_A 1.87000005e-05f       /**< V_A0 [m^3] */
-#define HYDROSMC_BULK_MODULUS 545200000.0f           /**< E' [Pa] */
+ * docs/safety.md). Every measurement outside its band is a fault, a
+ * reference outside the soft limits is held; every observer state is
+ * clamped to its bound. */
+#define HYDROSMC_POSITION_MIN (-0.00234999997f)    /**< valid x_p, z0 from (a rail of the transducer beyond) [m] */
+#define HYDROSMC_POSITION_MAX 0.472350001f         /**< valid x_p, z0 up to [m] */
+#define HYDROSMC_PRESSURE_MIN (-200000.0f)         /**< valid p_A, p_B from [Pa] */
+#define HYDROSMC_PRESSURE_MAX 7000000.0f           /**< valid p_A, p_B up to [Pa] */
+#define HYDROSMC_SOFT_MIN 0.00939999986f           /**< soft limits: the reference from [m] */
+#define HYDROSMC_SOFT_MAX 0.460599989f             /**< ... up to [m] */
+#define HYDROSMC_SOFT_STOP_FACTOR 0.00644981302f   /**< stopping distance per dx_d |dx_d| [s^2/m] */
+#define HYDROSMC_VELOCITY_BOUND 17.0728245f        /**< bound of |z1|, |filter_v_prev| [m/s] */
+#define HYDROSMC_REFERENCE_SPEED 1.70728242f       /**< valid |dx_d| up to [m/s] */
+#define HYDROSMC_ACCELERATION_BOUND 6702.0f        /**< bound of |z2|, |ddx_d| [m/s^2] */
+#define HYDROSMC_JERK_BOUND 210549.547f            /**< bound of |z3| [m/s^3] */
+#define HYDROSMC_JUMP_BOUND 0.00170728238f         /**< POSITION_JUMP above |z0 - x_p|; largest reference step [m] */
+#define HYDROSMC_RESTART_BOUND 0.00646242499f      /**< the reading after a fault within this of the last [m] */
+#define HYDROSMC_PUSH_FORCE 1206.35999f            /**< A_k (p_s - alpha p_t) [N] */
+#define HYDROSMC_PULL_FORCE 735.155762f            /**< A_k (alpha p_s - p_t) [N] */
+#define HYDROSMC_FORCE_LIMIT_FRACTION 0.949999988f /**< FORCE_LIMIT above this share of them */
+#define HYDROSMC_STROKE 0.469999999f               /**< piston stroke [m] */
+#define HYDROSMC_PISTON_AREA 0.00020106f           /**< A_k [m^2] */
+#define HYDROSMC_AREA_RATIO 0.609399974f           /**< alpha [-] */
+#define HYDROSMC_MOVING_MASS 0.600000024f          /**< m_k [kg] */
+#define HYDROSMC_SUPPLY_PRESSURE 6000000.0f        /**< p_s [Pa] */
+#define HYDROSMC_TANK_PRESSURE 0.0f                /**< p_t [Pa] */
+#define HYDROSMC_PARAMETER_LIMIT 9.99999996e+11f   /**< largest run-time parameter */
+#define HYDROSMC_RECOVERY_SAMPLES 20u              /**< valid samples with u = SAFE_U after a fault */
+#define HYDROSMC_BRIDGE_SPACING 20u                /**< cycles between two bridged missed cycles */
+#define HYDROSMC_NOISE_POSITION 8.33067388e-05f    /**< mass balances: position noise floor [m] */
+#define HYDROSMC_NOISE_PRESSURE 1737.72913f        /**< ... pressure noise floor (times g) [Pa] */
+#define HYDROSMC_FLOW_TOLERANCE 0.0500000007f      /**< ... flow error allowed [-] */
+#define HYDROSMC_EDGE_TOLERANCE 0.00999999978f     /**< ... edge mismatch [-] */
+#define HYDROSMC_COMPLIANCE_TOLERANCE 0.150000006f /**< ... compression error [-] */
+#define HYDROSMC_LAG_TOLERANCE 1.39260578f         /**< ... spool lag error [samples] */
+#define HYDROSMC_LEAK 0.995000005f                 /**< ... factor of the leaky sums [-] */
+#define HYDROSMC_BALANCE_BOUND_MAX 0.892729521f    /**< ... largest threshold from valid memory [m] */
+#define HYDROSMC_SPOOL_A11 0.900755405f            /**< spool model (s, s') update [-] */
+#define HYDROSMC_SPOOL_A12 0.000688370783f         /**< [s] */
+#define HYDROSMC_SPOOL_A21 (-173.925049f)          /**< [1/s] */
+#define HYDROSMC_SPOOL_A22 0.416337341f            /**< [-] */
+#define HYDROSMC_SPOOL_B1 0.0992445946f            /**< u to s [-] */
+#define HYDROSMC_SPOOL_B2 173.925049f              /**< u to s' [1/s] */
+#define HYDROSMC_FLOW_GAIN_A 2.12374417e-07f       /**< tau c_v / A_k [m/sqrt(Pa)] */
+#define HYDROSMC_FLOW_GAIN_B 3.48497565e-07f       /**< tau c_v / (alpha A_k) [m/sqrt(Pa)] */
+#define HYDROSMC_COMPLIANCE_A0 1.70592554e-10f     /**< V_A0 / (E' A_k) [m/Pa] */
+#define HYDROSMC_COMPLIANCE_B0 1.01345554e-09f     /**< V_B0 / (E' alpha A_k) [m/Pa] */
+#define HYDROSMC_COMPLIANCE_X 1.83418924e-09f      /**< 1 / E' [1/Pa] */
 
 /** Inputs, read every sample. */
 typedef struct {
@@ -172,6 +212,7 @@ typedef struct {
   int32_t load_compensation;      /**< nonzero: feed the load estimate F_ext_hat forward in (16) */
   int32_t friction_compensation;  /**< nonzero: feed the friction estimate F_r_hat forward in (16) */
   int32_t velocity_from_filter;   /**< nonzero: velocity from the linear filter (41), else the HOSM observer */
+  uint32_t cycle;                 /**< PLC cycle counter, one more every sample (wraps at 2^32): missed cycles are detected */
 } hydrosmc_input;
 
 /** Run-time parameters (see the header comment for why these). */
@@ -204,24 +245,39 @@ typedef struct {
   hydrosmc_real F_ext_hat;  /**< load force estimate, positive opposes extension [N] */
   hydrosmc_real F_r_hat;    /**< friction force estimate [N] */
   hydrosmc_real u_unsat;    /**< valve command before saturation */
+  int32_t enable;           /**< drive enable: 1 = load-holding shut-off valve open, 0 = close it (both ports) */
   uint32_t status;          /**< status bits HYDROSMC_STATUS_* */
 } hydrosmc_output;
 
 /** One controller instance: its active parameters, its memory and the
  *  bookkeeping of the guards. Initialize with hydrosmc_init only. */
 typedef struct {
-  hydrosmc_params params;         /**< parameters in use (always a set that passed the check) */
-  uint32_t params_check;          /**< checksum of params, written by hydrosmc_set_params/init */
-  hydrosmc_state state;           /**< observer and filter memory (finite, within its bounds) */
-  uint32_t initialized;           /**< HYDROSMC_INITIALIZED after a successful hydrosmc_init */
-  uint32_t recovering;            /**< nonzero from a latching fault until the recovery samples passed */
-  uint32_t valid_samples;         /**< valid samples since the last latching fault */
-  uint32_t tracking_samples;      /**< consecutive samples with |z0 - x_p| <= HYDROSMC_JUMP_BOUND */
-  uint32_t sticky;                /**< info bits carried into every status word (PARAMS_REJECTED) */
-  hydrosmc_real last_x_p;         /**< previous position reading [m] */
-  hydrosmc_real frozen_volume;    /**< oil into chamber A since the reading last changed [m^3] */
-  hydrosmc_real frozen_pressure;  /**< p_A when the reading last changed [Pa] */
-  hydrosmc_real last_u;           /**< valve command sent in the previous sample */
+  hydrosmc_params params;       /**< parameters in use (always a set that passed the check) */
+  uint32_t params_check;        /**< checksum of params, written by hydrosmc_set_params/init */
+  hydrosmc_state state;         /**< observer and filter memory (finite, within its bounds) */
+  uint32_t initialized;         /**< HYDROSMC_INITIALIZED after a successful hydrosmc_init */
+  uint32_t recovering;          /**< nonzero from a fault until the recovery samples passed */
+  uint32_t valid_samples;       /**< valid samples since the last fault */
+  uint32_t latched;             /**< latched fault bits: held until hydrosmc_init */
+  uint32_t sticky;              /**< info bits carried into every status word (PARAMS_REJECTED) */
+  uint32_t last_cycle;          /**< cycle counter of the previous call */
+  uint32_t cycle_known;         /**< nonzero once last_cycle holds a counter */
+  uint32_t bridge_gap;          /**< cycles since the last bridged one (saturates) */
+  uint32_t ref_holding;         /**< nonzero while the reference is refused (piston held at ref_hold) */
+  hydrosmc_real last_x_p;       /**< previous valid position reading [m] */
+  hydrosmc_real last_p_A;       /**< previous valid p_A reading [Pa] */
+  hydrosmc_real last_p_B;       /**< previous valid p_B reading [Pa] */
+  hydrosmc_real last_u;         /**< valve command sent in the previous sample */
+  hydrosmc_real last_x_d;       /**< previous reference position received [m] */
+  hydrosmc_real ref_hold;       /**< position the piston is held at while ref_holding [m] */
+  hydrosmc_real spool;          /**< spool model: opening at the last sample [-] */
+  hydrosmc_real spool_rate;     /**< spool model: its rate [1/s] */
+  hydrosmc_real balance_A;      /**< mass balance A: residual, leaky sum [m] */
+  hydrosmc_real balance_B;      /**< mass balance B: residual, leaky sum [m] */
+  hydrosmc_real flow_sum_A;     /**< mass balance A: flow part, leaky sum [m] */
+  hydrosmc_real flow_sum_B;     /**< mass balance B: flow part, leaky sum [m] */
+  hydrosmc_real compression_A;  /**< mass balance A: compression part, leaky sum [m] */
+  hydrosmc_real compression_B;  /**< mass balance B: compression part, leaky sum [m] */
 } hydrosmc_controller;
 
 #define HYDROSMC_INITIALIZED 0x48534D43u  /* "HSMC" */
@@ -256,7 +312,8 @@ int32_t hydrosmc_set_params(hydrosmc_controller *ctl, const hydrosmc_params *par
 /** One control sample: read *input, write *output, advance the memory.
  *  Every output is finite and |u| <= 1 for any input. Returns HYDROSMC_OK,
  *  or an error code with output->u = HYDROSMC_SAFE_U and the reason in
- *  output->status (HYDROSMC_ERR_FAULT for the guards' faults).
+ *  output->status (HYDROSMC_ERR_FAULT for the guards' faults); output->enable
+ *  is 0 for every fault of HYDROSMC_STATUS_SHUTOFF_MASK.
  *  Re-entrant (no static storage): controllers may be stepped from any
  *  number of tasks and interrupts, each its own hydrosmc_controller. */
 int32_t hydrosmc_step(hydrosmc_controller *ctl, const hydrosmc_input *input,

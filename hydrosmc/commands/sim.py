@@ -6,10 +6,13 @@ and prints either a short table or, with ``--json``, one JSON object::
     hydrosmc sim sine-squared --json
     hydrosmc sim friction-id --controller symbolic
     hydrosmc sim sinusoidal --friction 83.3 20
+    hydrosmc sim faults --scenario sim/fault_scenarios/x_p-wire-break.toml --json
+    hydrosmc sim faults                      # the whole shipped campaign
 
 A load experiment first runs the friction identification (phase 1, as on
-the bench) unless ``--friction NU FC`` gives the values. ``--out`` and
-``--friction`` are checked before anything runs (one line, exit status 1).
+the bench) unless ``--friction NU FC`` gives the values. ``--out``,
+``--friction`` and every ``--scenario`` file are checked before anything
+runs (one line, exit status 1).
 """
 from __future__ import annotations
 
@@ -25,9 +28,10 @@ from codegen.project import default_out_dir
 from design.parameters import DEFAULT_PARAMS_FILE, load_params
 from hydrosmc.arguments import CommandError, friction_values, one_line, output_folder
 from reports.experiment_report import comparison_table, friction_table, save_experiment, stdout_json
-from reports.fault_report import fault_table, write_fault_report
+from reports.fault_report import campaign_table, write_campaign_report
 from sim.experiments import EXPERIMENTS, make_setup, run_friction_id, run_load_experiment
-from sim.faults import run_all
+from sim.fault_scenario import load_scenario
+from sim.faults import campaign_files, run_campaign
 
 LOG = logging.getLogger(__name__)
 DEFAULT_OUT = Path("out")
@@ -36,7 +40,11 @@ DEFAULT_OUT = Path("out")
 def configure(parser: argparse.ArgumentParser) -> None:
     """Options of ``hydrosmc sim``."""
     parser.add_argument("name", choices=(*EXPERIMENTS, "faults"),
-                        help="experiment to run (faults: the fault scenarios of sim/faults.py)")
+                        help="experiment to run (faults: fault scenarios through the PLC "
+                             "wrapper, sim/faults.py)")
+    parser.add_argument("--scenario", type=Path, action="append", default=None, metavar="FILE",
+                        help="faults: a scenario file (repeatable; default: every file of "
+                             "sim/fault_scenarios)")
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object with the metrics on stdout")
     parser.add_argument("--controller", choices=("c", "symbolic"), default="c",
@@ -123,20 +131,27 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_faults(args: argparse.Namespace) -> int:
-    """``hydrosmc sim faults``: every scenario of :mod:`sim.faults`, one figure each and
-    ``metrics.json``; ``--out``, ``--json``, ``--params``, ``--truth`` and ``--c-source`` apply."""
+    """``hydrosmc sim faults``: the scenario files of ``--scenario`` (default: the
+    shipped campaign) through the generated wrapper, each with its healthy twin;
+    ``campaign.json``, ``campaign.md`` and a figure per fault class into the
+    output folder. ``--json`` prints one scenario's JSON object (a list for
+    several); ``--params``, ``--truth`` and ``--c-source`` apply."""
     folder = output_folder(args.out if args.out is not None else DEFAULT_OUT / "faults")
+    files = args.scenario if args.scenario else campaign_files()
+    for path in files:
+        load_scenario(path)             # a bad file: one line naming it and the key, now
     try:
         setup = make_setup("symbolic", params_path=args.params, truth_path=args.truth)
-        runs = run_all(setup=setup, library=load_library(args.c_source))
+        runs = run_campaign(files, setup, load_library(args.c_source))
     except Exception as exc:            # a clear one-line message, not a traceback
         LOG.error("hydrosmc sim faults failed: %s", one_line(exc))
         LOG.debug("details", exc_info=True)
         return 1
-    metrics = write_fault_report(runs, folder)
-    LOG.info("wrote metrics.json and %d figures to %s", len(runs), folder)
+    data = write_campaign_report(runs, folder)
+    LOG.info("wrote campaign.json, campaign.md and the class figures to %s", folder)
     if args.json:
-        sys.stdout.write(json.dumps(metrics) + "\n")
+        scenarios = data["scenarios"]
+        sys.stdout.write(json.dumps(scenarios[0] if len(scenarios) == 1 else scenarios) + "\n")
     else:
-        sys.stdout.write(fault_table(runs) + "\n")
+        sys.stdout.write(campaign_table(runs) + "\n")
     return 0

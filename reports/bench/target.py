@@ -23,12 +23,14 @@ go into ``out/bench.json`` under ``target.<board>.<precision>``:
 * ``plc_objects`` -- text/data/bss, writable data symbols, undefined symbols
   of the three objects; ``fused_multiply_add`` -- fused instructions in them.
 
-The input (:func:`record_inputs`): what the controller saw in the first
+The input (:func:`record_inputs`): what the wrapper saw in the first
 :data:`RECORDED_SAMPLES` samples of experiment 2 (sinusoidal, proposed
-variant, truth plant with sensor noise and ADC, closed loop in C on the host),
-then :data:`FAULT_SAMPLES` more samples of the same run with sensor and
-reference faults injected, so the guards' branches run on the target too.
-Replayed open loop: a difference between targets cannot feed back.
+variant, truth plant with sensor noise and ADC, the double wrapper in the
+fault campaign's closed loop on the host, so the recorded readings follow
+the wrapper's own commands and its model checks hold), then
+:data:`FAULT_SAMPLES` more samples of the same run with sensor and reference
+faults injected, so the guards' branches run on the target too. Replayed
+open loop, one cycle per row: a difference between targets cannot feed back.
 """
 from __future__ import annotations
 
@@ -46,8 +48,13 @@ from cbuild.stack import worst_stack
 from codegen.manifest import REPO_ROOT
 from codegen.project import default_out_dir
 from design.controller import VARIANT_MODES
-from sim.c_loop import CLoop
+from cbuild.binding import load_library
+from sim.controllers import WrapperController
 from sim.experiments import experiment_spec, loop_inputs, make_setup
+from sim.fault_injection import Injector
+from sim.fault_loop import run_fault_loop
+from sim.fault_plant import build_fault_plant
+from sim.fault_scenario import Scenario
 
 from .run import DEFAULT_OUT, write_result
 
@@ -88,20 +95,33 @@ def inject_faults(rows: np.ndarray) -> np.ndarray:
 
 
 def record_inputs(samples: int = RECORDED_SAMPLES, faults: int = FAULT_SAMPLES,
-                  build_root: Path | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``(rows, modes)``: what the controller saw in experiment 2 (see the
-    module docstring); rows ``(samples + faults, 6)`` in :data:`COLUMNS` order."""
+                  build_root: Path | None = None,
+                  precision: str = "double") -> tuple[np.ndarray, np.ndarray]:
+    """``(rows, modes)``: what the ``precision`` wrapper saw in experiment 2 (see
+    the module docstring); rows ``(samples + faults, 6)`` in :data:`COLUMNS` order.
+
+    Each precision records its own run: replayed open loop, the other
+    precision's commands would differ from the recorded motion by their
+    rounding, and the mass balances would see it."""
     setup = make_setup("symbolic")
     modes = np.asarray(VARIANT_MODES[VARIANT], dtype=float)
     spec = experiment_spec(EXPERIMENT, setup.params.stroke)
-    loop = CLoop.build(setup.plant, "double", build_root)
-    arrays = loop.prepare(loop_inputs(setup, spec, setup.gains, modes))
-    loop.run_arrays(arrays)
-    rows = np.hstack([arrays.log_meas, arrays.reference])[:samples + faults]
+    inputs = loop_inputs(setup, spec, setup.gains, modes)
+    log = run_fault_loop(build_fault_plant(setup.truth, build_root), setup.truth,
+                         WrapperController(load_library(precision), setup.gains,
+                                           spec.start_position),
+                         inputs, Injector(Scenario(name="recorded", experiment=EXPERIMENT),
+                                          setup.params))
+    rows = np.hstack([log.meas, log.reference])[:samples + faults]
     if len(rows) < samples + faults:
         raise ValueError(f"experiment {EXPERIMENT} has only {len(rows)} samples")
     rows[samples:] = inject_faults(rows[samples:])
     return rows, modes
+
+
+def recorded_inputs_name(precision: str) -> str:
+    """File name of the recorded inputs of ``precision`` in the runs folder."""
+    return f"recorded_inputs_{precision}.bin"
 
 
 def _versions() -> dict:
@@ -157,17 +177,18 @@ def measure_target(build_root: Path = DEFAULT_BUILD,
     build_root = Path(build_root)
     work = build_root / "runs"
     work.mkdir(parents=True, exist_ok=True)
-    rows, modes = record_inputs()          # the C loop of build/c_loop, shared with the tests
-    inputs = tgt.write_inputs(work / "recorded_inputs.bin", rows, modes)
-    hosts = {p: tgt.run_replay(tgt.build_replay(default_out_dir(p), None, build_root), inputs,
-                               work) for p in sorted({p for _, p in configurations})}
+    precisions = sorted({p for _, p in configurations})
+    inputs = {p: tgt.write_inputs(work / recorded_inputs_name(p), *record_inputs(precision=p))
+              for p in precisions}
+    hosts = {p: tgt.run_replay(tgt.build_replay(default_out_dir(p), None, build_root), inputs[p],
+                               work) for p in precisions}
     result: dict = {"command": COMMAND, "toolchain": _versions(), "inputs": {
         "experiment": EXPERIMENT, "variant": VARIANT, "normal_samples": RECORDED_SAMPLES,
         "fault_samples": FAULT_SAMPLES, "icount_shift": tgt.ICOUNT_SHIFT}}
     for board_name, precision in configurations:
         LOG.info("target %s %s", board_name, precision)
-        entry = measure_configuration(tgt.BOARDS[board_name], precision, inputs, hosts[precision],
-                                      build_root, work)
+        entry = measure_configuration(tgt.BOARDS[board_name], precision, inputs[precision],
+                                      hosts[precision], build_root, work)
         result.setdefault(board_name, {})[precision] = entry
     return result
 

@@ -34,12 +34,15 @@ HERE = Path(__file__).resolve().parent
 DRIVER = HERE / "sanitized_driver.py"
 EXAMPLES = 1_000 if os.environ.get("FUZZ_QUICK") else 15_000
 #: Status bits the sequences must reach, so the fuzz demonstrably exercises
-#: every input guard, the recovery, the parameter and the memory checks.
-#: (STATE_LIMITED and POSITION_FROZEN need sustained physical inputs and are
-#: pinned by tests/test_safety.py; EVALUATION and NUMERIC must never occur.)
+#: every input guard, the model checks (jump, both mass balances), the cycle
+#: counter (a fault and a bridged missed cycle), the soft limits, the
+#: recovery, the parameter and the memory checks. (STATE_LIMITED and
+#: FORCE_LIMIT need sustained physical inputs and are pinned by
+#: tests/test_safety.py; EVALUATION and NUMERIC must never occur.)
 MUST_REACH = ("SATURATED", "NOT_INITIALIZED", "REFERENCE", "MEMORY", "SENSOR_NOT_FINITE",
               "POSITION_RANGE", "PRESSURE_A_RANGE", "PRESSURE_B_RANGE", "POSITION_JUMP",
-              "RECOVERING", "PARAMS_REJECTED", "PARAMS_INVALID")
+              "MASS_BALANCE_A", "MASS_BALANCE_B", "RECOVERING", "PARAMS_REJECTED",
+              "PARAMS_INVALID", "TIMING", "CYCLE_BRIDGED")
 MUST_NOT_REACH = ("EVALUATION", "NUMERIC")
 
 

@@ -14,13 +14,16 @@ import math
 import numpy as np
 from hypothesis import strategies as st
 
-from codegen.safety import RETURN_CODES, STATUS_BITS, safety_limits, state_bounds
+from codegen.safety import SHUTOFF_FAULTS, RETURN_CODES, STATUS_BITS, safety_limits, state_bounds
+from codegen.wrapper import controller_layout
 from design import load_params
 from design.controller import GAIN_NAMES, MEAS_NAMES, MODE_NAMES, REF_NAMES, default_gains
 
 CODE = {name: value for name, (value, _) in RETURN_CODES.items()}
 BIT = {name: 1 << bit for name, (bit, _, _) in STATUS_BITS.items()}
 FAULT_MASK = sum(1 << bit for bit, kind, _ in STATUS_BITS.values() if kind == "fault")
+#: Faults that must drop output.enable (the shut-off valve closes).
+SHUTOFF_MASK = sum(BIT[name] for name in SHUTOFF_FAULTS)
 PARAMS = load_params()
 LIMITS = safety_limits(PARAMS)
 BOUNDS = state_bounds(LIMITS)
@@ -65,13 +68,17 @@ class Wrapper:
     def problems(self, params) -> int:
         return int(self.c.hydrosmc_params_problems(ctypes.byref(params)))
 
-    def step(self, ctl, meas, ref, modes=(1, 1, 0)) -> tuple[int, dict]:
-        """One hydrosmc_step; returns (code, outputs as a dict incl. status)."""
+    def step(self, ctl, meas, ref, modes=(1, 1, 0), cycle: int | None = None) -> tuple[int, dict]:
+        """One hydrosmc_step; returns (code, outputs as a dict incl. enable and status).
+
+        ``cycle`` is the cycle counter (default: one more than the controller's
+        last one, i.e. on time)."""
         inp, out = self.types["input"](), self.types["output"]()
         for name, value in zip((*MEAS_NAMES, *REF_NAMES), (*meas, *ref), strict=True):
             setattr(inp, name, float(value))
         for name, value in zip(MODE_NAMES, modes, strict=True):
             setattr(inp, name, int(value))
+        inp.cycle = (ctl.last_cycle + 1 if cycle is None else int(cycle)) % (1 << 32)
         code = self.c.hydrosmc_step(ctypes.byref(ctl), ctypes.byref(inp), ctypes.byref(out))
         return code, {name: getattr(out, name) for name, _ in out._fields_}
 
@@ -100,8 +107,11 @@ def check_step(code: int, out: dict, ctl, wrapper: Wrapper, params_valid: bool =
 
     * the code is OK or ERR_FAULT (never an evaluation error or other);
     * every output finite, |u| <= 1;
-    * a fault bit <=> code ERR_FAULT, and then u is the safe value 0;
-    * the memory is finite and inside its bounds, the bookkeeping finite;
+    * a fault bit <=> code ERR_FAULT, and then u is the safe value 0; enable
+      is 0 or 1, and 0 whenever a fault of SHUTOFF_FAULTS is set;
+    * the memory is finite and inside its bounds, every real of the
+      bookkeeping finite, the command |last_u| <= 1, a held position inside
+      the position band;
     * the active parameters pass the wrapper's own check, unless the test
       overwrote them behind the setter's back (``params_valid`` False): then
       PARAMS_INVALID must be set.
@@ -115,6 +125,9 @@ def check_step(code: int, out: dict, ctl, wrapper: Wrapper, params_valid: bool =
     assert faulted == (code == CODE["ERR_FAULT"]), (code, hex(out["status"]))
     if faulted:
         assert out["u"] == 0.0
+    assert out["enable"] in (0, 1)
+    if out["status"] & SHUTOFF_MASK:
+        assert out["enable"] == 0, hex(out["status"])
     for name, (low, high) in BOUNDS.items():
         value = getattr(ctl.state, name)
         # the bounds are compared in the build's precision (literal rounded once)
@@ -124,8 +137,13 @@ def check_step(code: int, out: dict, ctl, wrapper: Wrapper, params_valid: bool =
         assert wrapper.problems(ctl.params) == 0
     else:
         assert out["status"] & BIT["PARAMS_INVALID"]
-    for name in ("last_x_p", "frozen_volume", "frozen_pressure", "last_u"):
+    for name in BOOKKEEPING_REALS:
         assert math.isfinite(getattr(ctl, name)), name
+    assert abs(ctl.last_u) <= 1.0
+    if ctl.ref_holding:
+        low, high = (wrapper.real(LIMITS.position_min).value,
+                     wrapper.real(LIMITS.position_max).value)
+        assert low <= ctl.ref_hold <= high, ctl.ref_hold
 
 
 # ------------------------------------------------------------------ strategies
@@ -198,28 +216,39 @@ def parameter_set(width: int = 64):
     return st.tuples(*[one(float(g)) for g in DEFAULT_GAINS])
 
 
+#: Every real of hydrosmc_controller outside the state and the parameters.
+BOOKKEEPING_REALS = tuple(name for name, kind in controller_layout() if kind == "real")
 #: Fields a corruption action may overwrite behind the API (the structs are public).
-REAL_FIELDS = (*BOUNDS, "last_x_p", "frozen_volume", "frozen_pressure", "last_u")
-COUNTER_FIELDS = ("recovering", "valid_samples", "tracking_samples", "sticky")
+REAL_FIELDS = (*BOUNDS, *BOOKKEEPING_REALS)
+COUNTER_FIELDS = tuple(name for name, kind in controller_layout()
+                       if kind == "uint32" and name not in ("initialized", "params_check"))
+
+
+def cycle_step():
+    """How far the cycle counter moves: mostly on time, sometimes missed, repeated or anything."""
+    return st.one_of(st.just(1), st.just(1), st.just(1), st.sampled_from([0, 2, 3]),
+                     st.integers(0, 2 ** 32 - 1))
 
 
 def sample(width: int = 64):
     """One action on a running controller: a step, a burst of healthy samples, a
-    parameter change, or memory overwritten behind the API."""
-    step = st.tuples(st.just("step"), measurement(width), reference(width), modes())
-    healthy = st.tuples(st.just("healthy"), st.integers(1, 30))
+    parameter change, memory overwritten behind the API, or a restart (init)."""
+    step = st.tuples(st.just("step"), measurement(width), reference(width), modes(), cycle_step())
+    # a burst of healthy samples, one of them (if its index is in the burst) a missed cycle
+    healthy = st.tuples(st.just("healthy"), st.integers(1, 40), st.integers(0, 60))
     change = st.tuples(st.just("params"), parameter_set(width))
     corrupt = st.one_of(
         st.tuples(st.just("corrupt"), st.sampled_from(REAL_FIELDS + GAIN_NAMES),
                   st.one_of(any_real(width), special(width))),
         st.tuples(st.just("corrupt"), st.sampled_from(COUNTER_FIELDS),
                   st.integers(0, 2 ** 32 - 1)))
-    return st.one_of(step, step, step, step, healthy, change, corrupt)
+    restart = st.tuples(st.just("init"), st.floats(0.1, 0.9))
+    return st.one_of(step, step, step, step, healthy, change, corrupt, restart)
 
 
-def healthy_sample(k: int):
-    """A valid sample k of a slow motion about mid-stroke (warms the controller up)."""
-    x = 0.5 * PARAMS.stroke + 0.01 * math.sin(0.01 * k)
+def healthy_sample(x: float):
+    """A valid sample of a piston at rest at ``x`` holding a load, the reference
+    there: what the model checks accept (no motion, no flow)."""
     p_b = 0.5 * PARAMS.supply_pressure
     p_a = p_b * PARAMS.area_ratio + 0.1 * PARAMS.supply_pressure
     return (x, p_a, p_b), (x, 0.0, 0.0)
@@ -241,26 +270,32 @@ def run_sequence(wrapper: Wrapper, x_p0: float, actions, warm_up: int = 30,
         assert code == CODE["ERR_NOT_INITIALIZED"] and out["u"] == 0.0
         seen.add(out["status"])
         return
-    k, params_valid = 0, True
+    params_valid = True
+    rest = float(np.clip(wrapper.real(x_p0).value, LIMITS.soft_min, LIMITS.soft_max))
+    if rest != wrapper.real(x_p0).value:      # start inside the soft limits, at rest
+        assert wrapper.init(ctl, None, rest) == CODE["OK"]
 
-    def healthy(count):
-        nonlocal k
-        for _ in range(count):
-            meas, ref = healthy_sample(k)
-            k += 1
-            result = wrapper.step(ctl, meas, ref)
+    def healthy(count, missed=-1):
+        for k in range(count):
+            meas, ref = healthy_sample(rest)
+            result = wrapper.step(ctl, meas, ref, cycle=ctl.last_cycle + (2 if k == missed else 1))
             check_step(*result, ctl, wrapper, params_valid)
             seen.add(result[1]["status"])
 
     healthy(warm_up)
     for action in actions:
         if action[0] == "step":
-            _, meas, ref, flags = action
-            result = wrapper.step(ctl, meas, ref, flags)
+            _, meas, ref, flags, advance = action
+            result = wrapper.step(ctl, meas, ref, flags, ctl.last_cycle + advance)
             check_step(*result, ctl, wrapper, params_valid)
             seen.add(result[1]["status"])
         elif action[0] == "healthy":
-            healthy(action[1])
+            healthy(action[1], action[2])
+        elif action[0] == "init":
+            rest = LIMITS.soft_min + action[1] * (LIMITS.soft_max - LIMITS.soft_min)
+            params = wrapper.params(params_of(ctl)) if params_valid else None
+            assert wrapper.init(ctl, params, rest) == CODE["OK"]
+            params_valid = True
         elif action[0] == "corrupt":
             _, name, value = action
             target = ctl.params if name in GAIN_NAMES else (

@@ -107,6 +107,7 @@ int main(int argc, char **argv) {
     in[k].load_compensation = raw[1] > 0.5;
     in[k].friction_compensation = raw[2] > 0.5;
     in[k].velocity_from_filter = raw[3] > 0.5;
+    in[k].cycle = (uint32_t) k;          /* one PLC cycle per recorded row */
   }
   memset(&sa, 0, sizeof sa);
   sa.sa_sigaction = on_trap;
@@ -124,7 +125,10 @@ int main(int argc, char **argv) {
       return 2;
     }
     run_to(&a0, 0, k_a);                 /* A just before its sample k_a */
-    run_to(&b0, k_b - k_b / 2, k_b / 2);   /* B just before its sample k_b */
+    run_to(&b0, 0, k_b);                 /* B just before its sample k_b (the same
+                                            recording from its start: the wrapper's
+                                            model checks hold on it, so B is a running
+                                            controller, not one that latched a fault) */
     a_ref = a0;
     b_ref = b0;
     memset(&out_a_ref, 0, sizeof out_a_ref);

@@ -3,6 +3,10 @@
 It runs the generated controller (``hydrosmc_step``) against the generated
 design plant (``hydrosmc_plant_step``, friction from
 ``hydrosmc_friction_model``) for the paper's experiment 2 and prints CSV.
+The plant gets u through the valve's data-sheet lag (:class:`SpoolLag`, the
+spool model of design/monitor.py, in double): the design plant's valve is
+ideal, and the wrapper's mass balances expect the valve its parameter file
+describes (an ideal valve is one that does not follow its data sheet).
 It uses ``stdio.h`` for its output, so it is a test and demo program, not a
 PLC file: it is rendered into a build folder, never into ``generated_c/``.
 
@@ -22,6 +26,7 @@ import numpy as np
 from codegen.wrapper import c_literal
 from design import Params, build_design
 from design.controller import GAIN_NAMES, default_gains
+from design.monitor import spool_lag_discrete
 
 TEMPLATE = Path(__file__).with_name("standalone_main.c.in")
 
@@ -71,6 +76,29 @@ class SinusoidRun:
         return [self.offset, 0.0, p_a, p_b]
 
 
+class SpoolLag:
+    """The data sheet's spool lag in double, as the standalone program computes it.
+
+    ``opening(u)`` advances the spool over one sample with u held and returns
+    its mean opening over the sample (what the plant gets), with the C
+    program's operation order.
+    """
+
+    def __init__(self, params: Params):
+        a_d, b_d = spool_lag_discrete(params)
+        self.a11, self.a12, self.a21, self.a22 = (float(v) for v in a_d.ravel())
+        self.b1, self.b2 = float(b_d[0]), float(b_d[1])
+        self.spool = 0.0
+        self.rate = 0.0
+
+    def opening(self, u: float) -> float:
+        spool = (self.a11 * self.spool + self.a12 * self.rate) + self.b1 * u
+        self.rate = (self.a21 * self.spool + self.a22 * self.rate) + self.b2 * u
+        mean = 0.5 * (self.spool + spool)
+        self.spool = spool
+        return mean
+
+
 def sinusoid_signals(run: SinusoidRun, tau: float, k: int) -> tuple[float, float, float, float]:
     """``(t, x_d, dx_d, ddx_d)`` at sample ``k``, with the C program's operation order."""
     t = float(k) * tau
@@ -105,5 +133,7 @@ def render_standalone_main(params: Params, precision: str, run: SinusoidRun = Si
         load=real(run.load), load_compensation=int(run.modes[0]),
         friction_compensation=int(run.modes[1]), velocity_from_filter=int(run.modes[2]),
         columns=",".join(CSV_COLUMNS),
+        **{name: literal(getattr(SpoolLag(params), name))
+           for name in ("a11", "a12", "a21", "a22", "b1", "b2")},
         set_params="\n".join(f"  params.{name} = {real(value)};"
                              for name, value in zip(GAIN_NAMES, run.gains(params), strict=True)))
