@@ -84,7 +84,7 @@ class SafetyLimits:
         |z_1| (VELOCITY_STATE_FACTOR v_max), |dx_d| (BOUND_MARGIN v_max), |z_2|
         and |ddx_d| (BOUND_MARGIN A_k p_range / m_k), |z_3| (omega_b times that).
     jump_bound : float
-        POSITION_JUMP threshold on |z_0 - x_p| (always armed): BOUND_MARGIN *
+        POSITION_JUMP threshold on |x_p(k) - x_p(k-1)| (always armed): BOUND_MARGIN *
         max_speed * tau [m], twice the farthest the piston can travel in one
         sample; also how far a reference may move in one sample, and how
         close it must come to a held reference to be taken again.

@@ -20,6 +20,7 @@ import casadi as ca
 import numpy as np
 
 from design import numeric_range
+from design.gain_rules import observer_lipschitz
 from design.hosm_observer import load_lipschitz_bound
 from design.parameters import ParameterError, Params, schema_keys
 
@@ -61,7 +62,7 @@ STATUS_BITS = {
                        "short) or not finite"),
     "PRESSURE_A_RANGE": (10, "fault", "p_A not finite or outside the valid pressure band"),
     "PRESSURE_B_RANGE": (11, "fault", "p_B not finite or outside the valid pressure band"),
-    "POSITION_JUMP": (12, "fault", "|z_0 - x_p| above the largest one-sample motion, or the "
+    "POSITION_JUMP": (12, "fault", "x_p moved more than the largest one-sample motion, or the "
                       "reading after a fault is not where the held piston was"),
     "MASS_BALANCE_A": (13, "fault", "chamber A's oil balance (valve flow from u, motion, "
                        "compression) violated beyond noise and tolerances"),
@@ -269,10 +270,12 @@ def check_codegen_inputs(params: Params, gain_names, default_gains,
                 f"{where}: default {name} = {value!r} leaves less than {DEFAULT_HEADROOM:g}x "
                 f"headroom below the run-time limit {PARAMETER_LIMIT:g}")
     observer = dict(zip(names, values, strict=True))
-    lipschitz = load_lipschitz_bound(params)
+    lipschitz = observer_lipschitz(params)
     mu = [observer[f"mu{i}"] for i in range(4)]
     if not mu[3] > lipschitz:
         raise InconsistentParameters(
             f"{where}: observer gain mu3 = {mu[3]!r} must exceed the Lipschitz bound "
-            f"L = {lipschitz!r} m/s^4 of (37) (from observer.load_bandwidth_hz): z_3 must "
-            f"outrun the load's second derivative")
+            f"L = {lipschitz!r} m/s^4 the default gains are designed for (design/gain_rules.py "
+            f"(R5): the smaller of (37) from observer.load_bandwidth_hz and the noise bound "
+            f"from observer.velocity_noise_budget_mm_s): z_3 must outrun the load's second "
+            f"derivative")

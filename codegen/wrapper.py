@@ -27,7 +27,7 @@ from design.controller import (
     default_gains,
 )
 
-from .macros import header_macros
+from .macros import guard_constants, header_macros  # noqa: F401  (guard_constants: re-exported for codegen.st)
 from .plcshape import FP_PRAGMA
 from .safety import (
     PARAMETER_RULES,
@@ -73,6 +73,9 @@ FIELD_DOCS = {
     "enable": "drive enable: 1 = load-holding shut-off valve open, 0 = close it (both ports)",
     "status": "status bits HYDROSMC_STATUS_*",
 }
+
+#: The argument of hydrosmc_init besides the controller and its parameters.
+INIT_DOCS = {"x_p0": "piston position at rest when the controller starts [m]"}
 
 #: controller_step input -> (C struct it comes from, element names).
 STEP_INPUTS = {

@@ -28,13 +28,13 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .differentiator import differentiator_step_expr, levant_gains
+from .differentiator import differentiator_step_expr, levant_gains, signed_power
 from .parameters import Params
 
 OBSERVER_ORDER = 3
 
 
-def hosm_observer_update(params: Params, z, x_p, known_acceleration, mu):
+def hosm_observer_update(params: Params, z, x_p, known_acceleration, mu, power=signed_power):
     """One sample of the discrete observer (39), corrected.
 
     Parameters
@@ -49,6 +49,8 @@ def hosm_observer_update(params: Params, z, x_p, known_acceleration, mu):
         ``(F_L - F_r_hat) / m_k`` at step k [m/s^2].
     mu : casadi.SX (4,)
         Gains mu_0 .. mu_3.
+    power : callable
+        The injections' signed power (design.differentiator.differentiator_step_expr).
 
     Returns
     -------
@@ -56,7 +58,7 @@ def hosm_observer_update(params: Params, z, x_p, known_acceleration, mu):
         State at step k+1.
     """
     return differentiator_step_expr(z, x_p, params.sample_time, [mu[i] for i in range(4)],
-                                    known_input=[0.0, known_acceleration, 0.0])
+                                    known_input=[0.0, known_acceleration, 0.0], power=power)
 
 
 def load_force_estimate(params: Params, z):
@@ -81,16 +83,18 @@ def hosm_observer_function(params: Params) -> ca.Function:
 
 
 def load_amplitude_bound(params: Params) -> float:
-    """Largest load deviation from mid-range the bench can apply and the piston hold [N].
+    """Largest load deviation from its mid value the observer is designed for [N].
 
-    The piston balances loads in ``[-F_pull, F_push]`` with
+    ``[observer] load_force_amplitude`` of the parameter file: ``|F_ext -
+    F_mid| <= F_amp``. It is the load's bound, not a sensor's: nothing caps it
+    (a machine file takes it from the datasheet's ``[load] max_force_n``,
+    :mod:`design.datasheet`). On the paper's bench it is half the range of
+    loads the piston balances, ``(F_push + F_pull) / 2`` with
     ``F_push = A_k (p_s - alpha p_t)`` (:attr:`Params.max_piston_force`) and
-    ``F_pull = A_k (alpha p_s - p_t)`` (:attr:`Params.max_pull_force`); a load
-    outside that range drives it into an end stop and is not a control task.
-    Half that range, capped by the load cell rating, bounds ``|F_ext - F_mid|``.
+    ``F_pull = A_k (alpha p_s - p_t)`` (:attr:`Params.max_pull_force`): a
+    load outside that range drives the piston into an end stop.
     """
-    return min(params.load_cell_capacity,
-               0.5 * (params.max_piston_force + params.max_pull_force))
+    return params.observer_load_amplitude
 
 
 def lipschitz_bound(params: Params, force_amplitude: float) -> float:

@@ -65,6 +65,7 @@ class Params:
     velocity_gain: float          #: k_v [N s/m]
     observer_paper_gains: tuple   #: (mu_0, mu_1, mu_2, mu_3) printed in the paper
     observer_load_bandwidth: float  #: omega_b = 2 pi f_b [rad/s], load variation bound of (37)
+    observer_load_amplitude: float  #: F_amp [N], largest |F_ext - F_mid| the observer is made for
     filter_time_constant: float   #: T_f [s]
     friction_viscous: float       #: nu [N s/m]
     friction_coulomb: float       #: F_c0 [N]
@@ -78,6 +79,7 @@ class Params:
     soft_limit_margin: float      #: the reference is kept this far inside each end [m]
     flow_tolerance: float         #: relative error of the valve's flow the fault monitor allows [-]
     bulk_modulus_tolerance: float  #: relative error of E' the fault monitor allows [-]
+    observer_velocity_budget: float  #: RMS v_hat noise the observer gains may cause [m/s]
     source: str = "<memory>"      #: file the values came from
 
     @property
@@ -104,10 +106,15 @@ class Params:
         """RMS error of one position reading [m]: transducer noise and ADC rounding.
 
         ``sqrt(n^2 + q^2/12)`` with the noise n and the ADC step q, both scaled
-        from volts by ``span / full_scale_voltage`` (uniform rounding error).
+        from volts by ``stroke / full_scale_voltage`` (uniform rounding error).
+        The transducer's measuring range is the stroke plus both overtravels
+        (:attr:`position_sensor_span`, 2 % more on the bench), so its reading
+        is that much noisier than this; the design keeps the stroke's figure,
+        the one issue 17's default law was derived for (its observer gain and
+        the sampled-loop analysis), and the fault monitor's thresholds carry
+        six standard deviations, far more than 2 % (codegen/limits.py).
         """
-        low, high = self.position_sensor_span
-        return _reading_noise(self.position_noise_volt, high - low, self)
+        return _reading_noise(self.position_noise_volt, self.stroke, self)
 
     @property
     def pressure_noise_rms(self) -> float:
@@ -145,6 +152,7 @@ _SCHEMA = {
     ("controller", "velocity_gain"): ("velocity_gain", None, "positive"),
     ("observer", "paper_gains"): ("observer_paper_gains", None, "positive4"),
     ("observer", "load_bandwidth_hz"): ("observer_load_bandwidth", 2.0 * math.pi, "positive"),
+    ("observer", "load_force_amplitude"): ("observer_load_amplitude", None, "positive"),
     ("baseline", "filter_time_constant"): ("filter_time_constant", None, "positive"),
     ("friction", "viscous"): ("friction_viscous", None, "nonnegative"),
     ("friction", "coulomb"): ("friction_coulomb", None, "nonnegative"),
@@ -158,6 +166,7 @@ _SCHEMA = {
     ("guards", "soft_limit_margin"): ("soft_limit_margin", None, "positive"),
     ("guards", "flow_tolerance"): ("flow_tolerance", None, "positive"),
     ("guards", "bulk_modulus_tolerance"): ("bulk_modulus_tolerance", None, "positive"),
+    ("observer", "velocity_noise_budget_mm_s"): ("observer_velocity_budget", 1e-3, "positive"),
 }
 
 #: Most ADC bits a PLC analog input has (beyond that a unit slip, not an ADC).
@@ -290,9 +299,6 @@ def params_from_dict(data: dict, source: str = "<memory>") -> Params:
         raise ParameterError(
             f"{source}: supply.tank_pressure_bar must be below supply.supply_pressure_bar"
         )
-    if values["adc_bits"] > MAX_ADC_BITS:
-        raise ParameterError(f"{source}: sensors.adc_bits above {MAX_ADC_BITS} is not an ADC, "
-                             f"got {values['adc_bits']}")
     if not 2.0 * values["soft_limit_margin"] < values["stroke"]:
         raise ParameterError(f"{source}: guards.soft_limit_margin = "
                              f"{values['soft_limit_margin']!r} leaves no band inside the stroke "
@@ -307,6 +313,9 @@ def params_from_dict(data: dict, source: str = "<memory>") -> Params:
         raise ParameterError(f"{source}: {problem}")
     for line in numeric_range.implausible(values, keys):
         LOG.warning("%s: %s", source, line)
+    if values["adc_bits"] > MAX_ADC_BITS:
+        raise ParameterError(f"{source}: sensors.adc_bits above {MAX_ADC_BITS} is not an ADC, "
+                             f"got {values['adc_bits']}")
     return Params(**values, source=source)
 
 

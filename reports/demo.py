@@ -6,10 +6,16 @@ Steps, each logged as ``[k/n]``:
    what ``make codegen`` runs);
 2. build: the generated controller library and the C closed loop;
 3. friction identification (phase 1);
-4. sine-squared move under a sinusoidal load, three variants, with the
-   identified friction (phase 2);
+4. sine-squared move under a sinusoidal load, the paper's three variants
+   with the default law and with the paper's law and gains (the reference),
+   with the identified friction (phase 2);
 5. sinusoidal reference under an almost constant load, likewise;
 6. ``out/report.md`` with the figures and one comparison table per experiment.
+
+With a machine folder (``hydrosmc demo --machine DIR``) the same steps run on
+the machine: its ``params.toml`` generated into ``DIR/generated_c/double``,
+its truth plant, every experiment of its ``experiments.toml`` (the friction
+identification first if the file has one), the report in ``DIR/out/report.md``.
 
 Everything is written into a staging folder first and moved into ``out/``
 only when every step succeeded: a failed step stops the run with a clear
@@ -33,7 +39,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from codegen.manifest import CASADI_VERSION
-from sim.experiments import LOAD_EXPERIMENTS, make_setup, run_friction_id, run_load_experiment
+from design.controller import PAPER_LAW, variant_law
+from design.machine import MachineFolder
+from sim.experiment_file import PAPER_EXPERIMENTS, identification_of, load_experiments
+from sim.experiments import (
+    VARIANTS,
+    gains_record,
+    make_setup,
+    run_friction_id,
+    run_load_experiment,
+)
 
 from .experiment_report import comparison_table, friction_table, save_experiment
 
@@ -56,34 +71,40 @@ class DemoResult:
     results: dict                #: experiment name -> LoadExperimentResult
 
 
-def _codegen(c_dir: Path | None) -> Path:
+def _codegen(c_dir: Path | None, params_path: Path | None = None) -> Path:
     from codegen.project import generate_project
-    return generate_project("double", c_dir)
+    return generate_project("double", c_dir, params_path)
 
 
 def _experiment_section(result, folder_name: str) -> list[str]:
     spec = result.spec
+    origin = {"identified": "identified in phase 1", "nominal": "the parameter file's",
+              "none": "none"}.get(spec.friction, spec.friction)
     lines = [f"## {spec.title}", ""]
     lines.append(f"Load peak {result.load_peak:.0f} N; friction compensation "
                  f"nu = {result.friction[0]:.2f} N s/m, F_c0 = {result.friction[1]:.2f} N "
-                 f"(identified in phase 1). Metrics from t = {spec.evaluation_start:g} s.")
-    lines += ["", f"![{spec.name}]({folder_name}/{spec.name}.png)", "",
-              comparison_table(result), ""]
+                 f"({origin}). Metrics from t = {spec.evaluation_start:g} s.")
+    lines += ["", f"![{spec.name}]({folder_name}/{spec.name}.png)", ""]
+    if any(variant_law(v) == PAPER_LAW for v in result.logs):
+        lines += [f"![{spec.name}, paper's law]({folder_name}/{spec.name}_paper.png)", ""]
+    lines += [comparison_table(result), ""]
     return lines
 
 
-REPORT_TITLE = "# hydrosmc: the paper's experiments on the truth plant"
+#: Every report the demo writes starts with this (the paper's bench, or a machine).
+REPORT_TITLE_PREFIX = "# hydrosmc: "
+REPORT_TITLE = REPORT_TITLE_PREFIX + "the paper's experiments on the truth plant"
 
 
-def check_replaceable(out: Path) -> None:
+def check_replaceable(out: Path, names) -> None:
     """Raise :class:`DemoError` unless everything the demo replaces in ``out`` is its own.
 
-    ``out/friction-id/`` and ``out/<experiment>/`` may hold only what
+    ``out/<name>/`` for each experiment folder ``names`` may hold only what
     :func:`reports.experiment_report.save_experiment` writes (``metrics.json``,
     ``*.png``); ``out/report.md`` must start with the demo's title line.
     """
     out = Path(out)
-    for name in ("friction-id", *LOAD_EXPERIMENTS):
+    for name in names:
         target = out / name
         if not (target.exists() or target.is_symlink()):
             continue
@@ -102,25 +123,51 @@ def check_replaceable(out: Path) -> None:
                 first = stream.readline().rstrip("\n")
         except (OSError, UnicodeDecodeError):
             first = None
-        if report.is_symlink() or not report.is_file() or first != REPORT_TITLE:
+        if (report.is_symlink() or not report.is_file() or first is None
+                or not first.startswith(REPORT_TITLE_PREFIX)):
             raise DemoError(f"{report} is not a report the demo wrote; refusing to replace it")
 
 
+def _machine_lines(setup) -> list[str]:
+    """What the report of a machine says first: which machine, files, C and gains."""
+    gains = gains_record(setup.gains)
+    return [f"Machine `{setup.machine}` (`{setup.machine_folder.root}`): parameters "
+            f"`{setup.params_path}`, C `{setup.c_dir}`. Gains (provisional rules, "
+            f"`design.machine_gains`): k_0 = {gains['k0']:.4g} 1/s, k_p = {gains['kp']:.4g} N/m, "
+            f"k_v = {gains['kv']:.4g} N s/m, L = {gains['L']:.4g} m/s^4.", ""]
+
+
 def render_report(identification, results: dict, setup) -> str:
-    """The Markdown text of out/report.md."""
+    """The Markdown text of out/report.md (a machine's: DIR/out/report.md)."""
     truth = setup.truth
-    lines = [REPORT_TITLE, "",
-             "Generated by `make demo` (`hydrosmc demo`): generated C controller in the loop "
-             f"(`generated_c/double`), casadi {CASADI_VERSION}. Truth plant "
+    machine = setup.machine_folder is not None
+    title = (f"{REPORT_TITLE_PREFIX}machine {setup.machine} on the truth plant" if machine
+             else REPORT_TITLE)
+    command = (f"`hydrosmc demo --machine {setup.machine_folder.root}`" if machine
+               else "`make demo` (`hydrosmc demo`)")
+    c_folder = setup.c_dir if machine else "generated_c/double"
+    lines = [title, "",
+             f"Generated by {command}: generated C controller in the loop "
+             f"(`{c_folder}`), casadi {CASADI_VERSION}. Truth plant "
              f"`{Path(truth.source).name}`: spool lag "
              f"{truth.valve_natural_frequency / (2 * math.pi):.0f} Hz / "
              f"zeta {truth.valve_damping_ratio}, Stribeck friction, cavitation and relief, "
              f"end stops, {truth.adc_bits}-bit ADC with noise, "
-             f"RK4 at {truth.substep * 1e6:.0f} us.",
-             "", "## Friction identification (Figs. 3 and 4)", "",
-             friction_table(identification), "",
-             "![parameter convergence](friction-id/parameter_convergence.png)", "",
-             "![friction curve](friction-id/friction_curve.png)", ""]
+             f"RK4 at {truth.substep * 1e6:.0f} us.", "",
+             "Variants: `proposed`, `no-compensation` and `linear-filter` run the default "
+             "controller (the valve-aware law, `design/valve_aware.py`, gains derived by "
+             "`design/gain_rules.py`); `paper`, `paper-no-compensation` and "
+             "`paper-linear-filter` the paper's law with its printed gains, the reference "
+             "that reproduces the paper (docs/cascade.md says why they differ).", ""]
+    if machine:
+        lines += _machine_lines(setup)
+    if identification is not None:
+        folder = identification.spec.name
+        lines += [f"## {identification.spec.title}" if machine
+                  else "## Friction identification (Figs. 3 and 4)", "",
+                  friction_table(identification), "",
+                  f"![parameter convergence]({folder}/parameter_convergence.png)", "",
+                  f"![friction curve]({folder}/friction_curve.png)", ""]
     for name, result in results.items():
         lines += _experiment_section(result, name)
     lines += ["Columns: RMS and max of x_p - x_d; load stiffness = load force over the "
@@ -143,16 +190,42 @@ def _publish(staging: Path, out: Path, names: list[str]) -> None:
     os.replace(staging / REPORT_NAME, out / REPORT_NAME)
 
 
-def run_demo(out: Path = DEFAULT_OUT, skip_codegen: bool = False,
-             c_dir: Path | None = None) -> DemoResult:
+def _friction_for(spec, identification, setup) -> tuple:
+    if spec.friction == "identified" and identification is not None:
+        return identification.identified
+    if spec.friction == "none":
+        return (0.0, 0.0)
+    return (setup.params.friction_viscous, setup.params.friction_coulomb)
+
+
+def run_demo(out: Path | None = None, skip_codegen: bool = False,
+             c_dir: Path | None = None, machine: str | Path | MachineFolder | None = None,
+             experiments: str | Path | None = None) -> DemoResult:
     """Run every step. Raises :class:`DemoError` naming the failed step.
 
     ``c_dir`` is where the C controller is generated and built from
-    (default ``generated_c/double``; tests use a temporary folder).
+    (default ``generated_c/double``, a machine's ``DIR/generated_c/double``;
+    tests use a temporary folder). ``machine``: a machine folder (its
+    parameters, truth plant, experiments; the report goes to ``DIR/out``).
+    ``experiments``: another experiments file (default the machine's, else
+    the paper's).
     """
-    steps = 6
+    folder = MachineFolder.open(machine) if isinstance(machine, (str, Path)) else machine
+    if out is None:
+        out = folder.out if folder is not None else DEFAULT_OUT
+    if c_dir is None and folder is not None:
+        c_dir = folder.generated_c("double")
+    try:
+        specs = load_experiments(experiments if experiments is not None else
+                                 folder.experiments if folder is not None else PAPER_EXPERIMENTS)
+    except Exception as exc:
+        raise DemoError(f"experiments file refused: {exc}") from exc
+    phase = identification_of(specs)
+    loads = [spec for spec in specs.values() if spec.kind == "load"]
+    steps = 3 + (phase is not None) + len(loads)
     out = Path(out)
-    check_replaceable(out)
+    published = [*([phase.name] if phase else []), *(spec.name for spec in loads)]
+    check_replaceable(out, published)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -164,37 +237,41 @@ def run_demo(out: Path = DEFAULT_OUT, skip_codegen: bool = False,
         else:
             LOG.info("[1/%d] codegen: %s", steps, c_dir or "generated_c/double")
             try:
-                _codegen(c_dir)
+                _codegen(c_dir, folder.params if folder is not None else None)
             except Exception as exc:
                 raise DemoError(f"step 1 (codegen) failed: {exc}") from exc
         LOG.info("[2/%d] build: generated controller library and C closed loop", steps)
         try:
-            setup = make_setup("c", c_source="double" if c_dir is None else c_dir)
+            setup = make_setup("c", c_source="double" if c_dir is None else c_dir,
+                               machine=folder)
             setup.c_plant_functions()          # compiles the C loop once
         except Exception as exc:
             raise DemoError(f"step 2 (build) failed: {exc}") from exc
-        LOG.info("[3/%d] friction identification (phase 1)", steps)
-        try:
-            identification = run_friction_id(setup)
-            save_experiment(identification, staging / "friction-id", setup)
-        except Exception as exc:
-            raise DemoError(f"step 3 (friction-id) failed: {exc}") from exc
-        LOG.info("identified nu = %.2f N s/m, F_c0 = %.2f N", *identification.identified)
-        results = {}
-        for index, name in enumerate(LOAD_EXPERIMENTS, start=4):
-            LOG.info("[%d/%d] %s, three variants", index, steps, name)
+        identification, first = None, 3
+        if phase is not None:
+            LOG.info("[3/%d] friction identification (phase 1)", steps)
             try:
-                results[name] = run_load_experiment(setup, name,
-                                                    friction=identification.identified)
-                save_experiment(results[name], staging / name, setup)
+                identification = run_friction_id(setup, spec=phase)
+                save_experiment(identification, staging / phase.name, setup)
             except Exception as exc:
-                raise DemoError(f"step {index} ({name}) failed: {exc}") from exc
+                raise DemoError(f"step 3 ({phase.name}) failed: {exc}") from exc
+            LOG.info("identified nu = %.2f N s/m, F_c0 = %.2f N", *identification.identified)
+            first = 4
+        results = {}
+        for index, spec in enumerate(loads, start=first):
+            LOG.info("[%d/%d] %s, %d variants", index, steps, spec.name, len(VARIANTS))
+            try:
+                results[spec.name] = run_load_experiment(
+                    setup, spec, friction=_friction_for(spec, identification, setup))
+                save_experiment(results[spec.name], staging / spec.name, setup)
+            except Exception as exc:
+                raise DemoError(f"step {index} ({spec.name}) failed: {exc}") from exc
         LOG.info("[%d/%d] report", steps, steps)
         try:
             (staging / REPORT_NAME).write_text(render_report(identification, results, setup),
                                                encoding="utf-8")
-            check_replaceable(out)      # again: the run took minutes
-            _publish(staging, out, ["friction-id", *results])
+            check_replaceable(out, published)      # again: the run took minutes
+            _publish(staging, out, [*([phase.name] if phase else []), *results])
         except Exception as exc:
             raise DemoError(f"step {steps} (report) failed: {exc}") from exc
     finally:

@@ -8,15 +8,21 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
 
+from design.controller import DEFAULT_LAW, PAPER_LAW, variant_law
 from sim.plant import truth_friction_force
 
 from . import plots
 
 MM = 1e3
+#: Top-level keys of every run's JSON that name the machine, its files and its reference
+#: (``sim.experiments.run_context``).
+CONTEXT_KEYS = ("machine", "params_sha256", "c_sha256", "move_m", "reference_peak_speed_m_s",
+                "valve_limited_speed_m_s")
 
 
 def json_safe(value):
@@ -37,10 +43,11 @@ def json_safe(value):
 def stdout_json(result) -> dict:
     """The object ``hydrosmc sim NAME --json`` prints (schema in docs/simulator.md)."""
     full = result.to_json()
-    if full["experiment"] == "friction-id":
-        keys = ("experiment", "identified", "truth")
+    keys: tuple[str, ...]
+    if result.spec.kind == "friction-id":
+        keys = ("experiment", *CONTEXT_KEYS, "identified", "truth", "gains")
     else:
-        keys = ("experiment", "load_peak_N", "runs")
+        keys = ("experiment", "load_peak_N", *CONTEXT_KEYS, "runs")
     return json_safe({key: full[key] for key in keys})
 
 
@@ -65,15 +72,27 @@ def save_experiment(result, folder, setup) -> dict:
     metrics = dict(result.to_json())
     metrics["controller"] = setup.controller_kind
     metrics["truth_file"] = setup.truth.source
-    if name == "friction-id":
+    metrics["params_file"] = str(setup.params_path) if setup.params_path else None
+    metrics["c_source"] = str(setup.c_dir) if setup.c_dir is not None else None
+    if result.spec.kind == "friction-id":
         figures = [plots.parameter_convergence_figure(result, folder / "parameter_convergence.png"),
                    plots.friction_curve_figure(result, truth_friction_curve(setup.truth),
                                                folder / "friction_curve.png")]
     else:
-        figures = [plots.load_experiment_figure(result, folder / f"{name}.png")]
+        # one figure per law: the default law's variants, then the paper's (reference)
+        groups = {law: [v for v in result.logs if variant_law(v) == law]
+                  for law in (DEFAULT_LAW, PAPER_LAW)}
+        figures = [plots.load_experiment_figure(result, folder / f"{name}.png",
+                                                groups[DEFAULT_LAW])]
+        if groups[PAPER_LAW]:
+            figures.append(plots.load_experiment_figure(
+                result, folder / f"{name}_paper.png", groups[PAPER_LAW],
+                f"{result.spec.title}: the paper's law and gains (reference)"))
     path = folder / "metrics.json"
-    path.write_text(json.dumps(json_safe(metrics), indent=2, sort_keys=True) + "\n",
-                    encoding="utf-8")
+    temporary = folder / ".metrics.json.tmp"
+    temporary.write_text(json.dumps(json_safe(metrics), indent=2, sort_keys=True) + "\n",
+                         encoding="utf-8")
+    os.replace(temporary, path)          # never a half-written metrics.json
     return {"metrics": path, "figures": figures}
 
 

@@ -117,7 +117,8 @@ def test_every_symbol_of_every_unit_carries_the_prefix(precision, tmp_path):
 @pytest.mark.parametrize("precision", PRECISIONS)
 def test_the_listed_files_alone_build_a_controller(precision, tmp_path):
     """The files of FILES, copied alone, compile with the strict flags and
-    link with libm into a program that initializes and steps a controller:
+    link with libm into a program that initializes and steps a controller
+    through its start-up hold:
     the list is all a PLC project needs."""
     source_dir = committed_dir(precision)
     names = (source_dir / FILE_LIST).read_text().split()
@@ -128,8 +129,12 @@ def test_the_listed_files_alone_build_a_controller(precision, tmp_path):
         '#include "hydrosmc.h"\nint main(void);\nint main(void) {\n'
         "  hydrosmc_controller ctl;\n  hydrosmc_input in = {0};\n  hydrosmc_output out;\n"
         "  if (hydrosmc_init(&ctl, 0, 0.1f) != HYDROSMC_OK) return 1;\n"
+        "  unsigned k;\n  int code = HYDROSMC_OK;\n"
         "  in.x_p = 0.1f; in.p_A = 3.0e6f; in.p_B = 3.0e6f; in.x_d = 0.1f;\n"
-        "  return hydrosmc_step(&ctl, &in, &out) == HYDROSMC_OK ? 0 : 2;\n}\n")
+        # the start-up hold (RECOVERING for the recovery samples), then control
+        "  for (k = 0u; k <= HYDROSMC_RECOVERY_SAMPLES; ++k) {\n"
+        "    in.cycle = k;\n    code = hydrosmc_step(&ctl, &in, &out);\n  }\n"
+        "  return code == HYDROSMC_OK ? 0 : 2;\n}\n")
     sources = [tmp_path / n for n in names if n.endswith(".c")] + [tmp_path / "main.c"]
     units = [compiler.Unit(s, compiler.unit_flags(s, precision), (tmp_path,)) for s in sources]
     program = compiler.link_executable(compiler.compile_units(units, tmp_path), tmp_path / "main")

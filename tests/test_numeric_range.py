@@ -19,6 +19,8 @@ import numpy as np
 import pytest
 
 from codegen.safety import (
+    DEFAULT_HEADROOM,
+    PARAMETER_LIMIT,
     STATUS_BITS,
     InconsistentParameters,
     check_codegen_inputs,
@@ -26,7 +28,7 @@ from codegen.safety import (
     safety_limits,
 )
 from design import ParameterError, load_params
-from design.controller import GAIN_NAMES, default_gains
+from design.controller import GAIN_NAMES, default_gains, paper_gains
 from design.numeric_range import (
     PLAUSIBLE_RANGES,
     derived_quantities,
@@ -134,10 +136,13 @@ def test_codegen_checks_its_own_bounds_in_the_target_precision(params):
     precision: E' = 1e30 fits double's range with margin, not float's."""
     strong = dataclasses.replace(params, bulk_modulus=1e30, dead_volume_a=1.0,
                                  dead_volume_b=1.0, source="strong.toml")
-    check_codegen_inputs(strong, GAIN_NAMES, default_gains(strong), "double")
+    # the paper's gains: the default law's k_p follows E' (k_p = K_h) and would be
+    # refused by the gain limit first; this test is about the range rule
+    gains = paper_gains(strong)
+    check_codegen_inputs(strong, GAIN_NAMES, gains, "double")
     with pytest.raises(InconsistentParameters,
                        match=r"strong\.toml: cylinder\.bulk_modulus = 1e\+30 is outside"):
-        check_codegen_inputs(strong, GAIN_NAMES, default_gains(strong), "float")
+        check_codegen_inputs(strong, GAIN_NAMES, gains, "float")
 
 
 def test_a_safety_bound_outside_the_range_is_refused(params):
@@ -165,16 +170,26 @@ def test_an_emitted_constant_outside_the_range_is_refused():
 
 
 @pytest.mark.slow    # float codegen and a compile
-def test_at_the_edge_of_the_rule_the_float_controller_never_reports_numeric(tmp_path):
-    """The largest E'/V_A0 the rule accepts (3.3e14 Pa: 1.77e19 Pa/m^3), float build,
+def test_at_the_edge_of_what_codegen_accepts_the_float_controller_never_reports_numeric(
+        tmp_path):
+    """The default law's k_p is the oil column's stiffness K_h, linear in E': at the
+    range rule's edge (E' = 3.3e14 Pa, E'/V_A0 = 1.77e19 Pa/m^3) codegen refuses its
+    gains first (k_p beyond the limit's headroom), so NUMERIC cannot come from there.
+    At the largest E' codegen accepts (k_p at 0.99 of the headroom), float build,
     20 000 steps with every input drawn over its accepted band: never NUMERIC, every
-    output finite and |u| <= 1. 3.5e14 is refused (test above)."""
+    output finite and |u| <= 1."""
     from cbuild.binding import load_library
     from codegen.project import generate_project
 
-    path = write(tmp_path, edited("cylinder", "bulk_modulus", "3.3e14"))
+    edge = write(tmp_path, edited("cylinder", "bulk_modulus", "3.3e14"), "edge.toml")
+    assert load_params(edge).bulk_modulus / load_params(edge).dead_volume_a > (
+        0.95 * representable_range()[1])
+    with pytest.raises(InconsistentParameters, match="default kp = .* headroom"):
+        generate_project("float", tmp_path / "edge", edge)
+    kp_at_edge = default_gains(load_params(edge))[GAIN_NAMES.index("kp")]
+    accepted = 3.3e14 * 0.99 * PARAMETER_LIMIT / DEFAULT_HEADROOM / kp_at_edge
+    path = write(tmp_path, edited("cylinder", "bulk_modulus", f"{accepted:.6e}"))
     params = load_params(path)
-    assert params.bulk_modulus / params.dead_volume_a > 0.95 * representable_range()[1]
     library = load_library(generate_project("float", tmp_path / "float", path),
                            tmp_path / "build")
     limits = safety_limits(params)

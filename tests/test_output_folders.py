@@ -198,19 +198,20 @@ def test_codegen_cli_refuses_a_file_and_a_path_below_one(tmp_path, caplog, kind)
 
 def test_the_demo_replaces_only_its_own_folders_and_report(tmp_path):
     out = tmp_path / "out"
-    check_replaceable(out)                                   # nothing there yet
+    names = ("friction-id", "sine-squared", "sinusoidal")   # the folders it publishes
+    check_replaceable(out, names)                                   # nothing there yet
     (out / "sine-squared").mkdir(parents=True)
     (out / "sine-squared" / "metrics.json").write_text("{}\n")
     (out / "sine-squared" / "sine-squared.png").write_bytes(b"png")
     (out / "report.md").write_text(REPORT_TITLE + "\n\nold\n")
-    check_replaceable(out)                                   # what an earlier demo wrote
+    check_replaceable(out, names)                                   # what an earlier demo wrote
     (out / "sine-squared" / "notes.txt").write_text("mine\n")
     with pytest.raises(DemoError, match="notes.txt, which the demo did not write"):
-        check_replaceable(out)
+        check_replaceable(out, names)
     (out / "sine-squared" / "notes.txt").unlink()
     (out / "report.md").write_text("# my own report\n")
     with pytest.raises(DemoError, match="not a report the demo wrote"):
-        check_replaceable(out)
+        check_replaceable(out, names)
 
 
 def test_the_demo_cli_refuses_a_user_folder_before_running(tmp_path, caplog):

@@ -115,10 +115,9 @@ def test_adc_bits_is_a_plausible_integer(tmp_path, value, message):
 
 def test_reading_noise_adds_the_adc_rounding(params):
     """RMS error of a reading: transducer noise and the ADC step's uniform rounding,
-    over the transducer's whole measuring range (the stroke and its overtravel)."""
-    span = params.stroke + 2 * params.position_overtravel
-    step = span / (2 ** params.adc_bits - 1)
-    noise = params.position_noise_volt * span / params.full_scale_voltage
+    scaled over the stroke (the figure the default law is derived for)."""
+    step = params.stroke / (2 ** params.adc_bits - 1)
+    noise = params.position_noise_volt * params.stroke / params.full_scale_voltage
     assert params.position_noise_rms == pytest.approx(math.hypot(noise, step / math.sqrt(12)),
                                                       rel=1e-12)
     assert noise < params.position_noise_rms < noise + step

@@ -18,6 +18,7 @@ import pytest
 
 from cbuild import target as tgt
 from codegen.plcshape import FP_PRAGMA
+from codegen.safety import RECOVERY_SAMPLES
 from codegen.project import default_out_dir
 from reports.bench import target as bench_target
 from support.codegen import PRECISIONS
@@ -91,7 +92,8 @@ def test_the_replay_exercises_the_guards(hosts):
     tested too): error codes and several distinct fault bits."""
     records = hosts["float"].records
     faults = records[bench_target.RECORDED_SAMPLES:]
-    assert (records["code"][:bench_target.RECORDED_SAMPLES] == 0).mean() > 0.99
+    # after the start-up hold (RECOVERING for the recovery samples) every normal sample is OK
+    assert (records["code"][RECOVERY_SAMPLES:bench_target.RECORDED_SAMPLES] == 0).all()
     assert (faults["code"] != 0).sum() > 20
     bits = 0
     for status in faults["status"]:

@@ -34,9 +34,11 @@ from sim.plant import (
 from sim.plant.equations import air_release_fraction, signed_root, stick_sigmoid, valve_flows
 from sim.plant.model import truth_rhs_function
 from sim.plant.stiffness import (
+    ACCURATE_STEP_EIGENVALUE,
     MAX_STEP_EIGENVALUE,
     check_substeps,
     most_substeps,
+    required_substeps,
     stiffest_mode,
 )
 
@@ -61,17 +63,22 @@ def _replay(step, x0, u, f_ref) -> np.ndarray:
     return states
 
 
-@pytest.fixture(scope="module")
-def experiment1_replays(design, truth, plant):
-    """Experiment 1 closed loop once, then its inputs replayed with h, h/2 and CVODES."""
-    setup = Setup(design=design, truth=truth, plant=plant,
+@pytest.fixture(scope="module", params=[1.0, 2.0], ids=["friction x1", "friction x2"])
+def experiment1_replays(request, design, truth):
+    """Experiment 1 closed loop once, then its inputs replayed with h, h/2 and CVODES.
+
+    With the shipped friction (the accuracy floor's 12 substeps) and with twice
+    it (the stick slope doubles: the plant picks more substeps itself).
+    """
+    plant = build_truth_plant(truth.with_overrides(friction_factor=request.param))
+    setup = Setup(design=design, truth=plant.truth, plant=plant,
                   controller=SymbolicController(design.controller_step),
                   gains=np.asarray(default_gains(design.params)))
     spec = experiment_spec("sine-squared", design.params.stroke)
     inputs = loop_inputs(setup, spec, setup.gains, (1.0, 1.0, 0.0))
     log = run_closed_loop(plant, setup.controller, inputs)
     u, f_ref, x0 = log.u_applied, log.load_reference, inputs.x0
-    half = build_truth_plant(truth.with_overrides(substeps=2 * truth.substeps))
+    half = build_truth_plant(plant.truth.with_overrides(substeps=2 * plant.truth.substeps))
     return {
         "h": _replay(plant.step, x0, u, f_ref),
         "h/2": _replay(half.step, x0, u, f_ref),
@@ -168,7 +175,8 @@ def test_valve_and_sensor_factors_scale_the_data_sheet_values(params, truth):
 
 @pytest.mark.parametrize("old, new, message", [
     ("noise_seed = 20240917", "noise_seed = 1.5", "sensors.noise_seed"),
-    ("substeps = 12", "substeps = 0", "integration.substeps"),
+    ("min_substeps = 12", "min_substeps = 0", "integration.min_substeps"),
+    ("min_substeps = 12", "min_substeps = true", "integration.min_substeps"),
     ("valve_damping_factor = 1.0", "valve_damping_factor = -0.7",
      "mismatch.valve_damping_factor"),
     ("valve_damping_factor = 1.0", "valve_damping_factor = \"0.7\"",
@@ -193,24 +201,49 @@ def test_bad_truth_file_is_refused_naming_the_key(tmp_path, params, old, new, me
 
 
 def test_stiffness_check_refuses_exactly_above_h_lambda_2(truth):
-    """The smallest accepted substep count is the one with h |lambda_max| <= 2:
-    a plant with one substep fewer is never built."""
+    """An explicit substep count is refused exactly above h |lambda_max| = 2:
+    a plant with one substep fewer than the stiffest mode needs is never built."""
     mode = stiffest_mode(truth)
     fewest = math.ceil(truth.sample_time * mode.magnitude / MAX_STEP_EIGENVALUE)
+    assert required_substeps(truth) == fewest
     check_substeps(truth.with_overrides(substeps=fewest))
-    with pytest.raises(ParameterError, match="too few"):
+    with pytest.raises(ParameterError, match=f"too few.*needs {fewest}"):
         build_truth_plant(truth.with_overrides(substeps=fewest - 1))
-    assert truth.substeps >= fewest             # the shipped file passes its own check
 
 
-def test_a_file_with_too_few_substeps_builds_no_plant(tmp_path, params):
-    """The shipped file with 8 substeps loads (every key is valid) but the
-    plant builder refuses it, naming the file and the key."""
+@pytest.mark.parametrize("changes", [
+    {},                                                   # the shipped plant: the floor
+    {"friction_factor": 0.0},                             # no friction: the stops set it
+    {"friction_factor": 2.0},                             # stick slope 2 F_s / v_eps
+    {"friction_factor": 5.0},
+    {"smoothing_velocity": 0.001},                        # a stick band 4x narrower
+    {"friction_factor": 2.0, "smoothing_velocity": 0.002},
+])
+def test_the_plant_picks_its_substeps_from_its_stiffest_mode(truth, changes):
+    """For any friction and stick band the plant builds with max(min_substeps,
+    what its stiffest mode needs for accuracy): never refused, h |lambda| within
+    the accuracy limit (so also stable), and one substep fewer would not be."""
+    changed = truth.with_overrides(**changes)
+    built = build_truth_plant(changed).truth
+    mode = stiffest_mode(changed)
+    assert built.substep * mode.magnitude <= ACCURATE_STEP_EIGENVALUE < MAX_STEP_EIGENVALUE
+    assert built.substeps == max(truth.min_substeps,
+                                 required_substeps(changed, mode, ACCURATE_STEP_EIGENVALUE))
+    if built.substeps > truth.min_substeps:          # chosen by the mode: one fewer is not
+        fewer = built.sample_time / (built.substeps - 1)
+        assert fewer * mode.magnitude > ACCURATE_STEP_EIGENVALUE
+
+
+def test_a_floor_below_the_stiffest_mode_is_raised_not_refused(tmp_path, params, truth):
+    """integration.min_substeps = 1 in the file: the plant still builds, with
+    the substeps its stiffest mode needs (15 for the shipped plant, of which 9
+    for stability alone)."""
     text = DEFAULT_TRUTH_FILE.read_text(encoding="utf-8")
-    bad = tmp_path / "truth.toml"
-    bad.write_text(text.replace("substeps = 12", "substeps = 8", 1), encoding="utf-8")
-    with pytest.raises(ParameterError, match=f"{bad}: integration.substeps = 8 is too few"):
-        build_truth_plant(load_truth_params(bad, design=params))
+    low = tmp_path / "truth.toml"
+    low.write_text(text.replace("min_substeps = 12", "min_substeps = 1", 1), encoding="utf-8")
+    built = build_truth_plant(load_truth_params(low, design=params)).truth
+    assert built.substeps == required_substeps(truth, limit=ACCURATE_STEP_EIGENVALUE)
+    assert required_substeps(truth) < built.substeps
 
 
 def test_substeps_beyond_what_the_adc_can_see_are_refused(truth):
@@ -229,22 +262,23 @@ def test_substeps_beyond_what_the_adc_can_see_are_refused(truth):
     with pytest.raises(ParameterError, match=f"integration.substeps = {most + 1} is too many: "
                                              f"above {most} even the stiffest mode"):
         check_substeps(truth.with_overrides(substeps=most + 1))
-    assert 10 * truth.substeps < most
+    assert 10 * build_truth_plant(truth).truth.substeps < most    # the count the plant picks
 
 
 def test_a_billion_substeps_are_refused_before_anything_is_built(tmp_path, params):
     """It used to load and then hang building a billion RK4 steps into one graph."""
     text = DEFAULT_TRUTH_FILE.read_text(encoding="utf-8")
     bad = tmp_path / "truth.toml"
-    bad.write_text(text.replace("substeps = 12", "substeps = 1000000000", 1), encoding="utf-8")
-    with pytest.raises(ParameterError, match=f"{bad}: integration.substeps = 1000000000 is "
+    bad.write_text(text.replace("min_substeps = 12", "min_substeps = 1000000000", 1),
+                   encoding="utf-8")
+    with pytest.raises(ParameterError, match=f"{bad}: integration.min_substeps = 1000000000 is "
                                              f"too many"):
         build_truth_plant(load_truth_params(bad, design=params))
 
 
 @pytest.mark.parametrize("old, new, message", [
-    ("substeps = 12", "substeps = " + "9" * 400, "integration.substeps: a 400-digit integer "
-                                                 "is beyond 2^53"),
+    ("min_substeps = 12", "min_substeps = " + "9" * 400,
+     "integration.min_substeps: a 400-digit integer is beyond 2^53"),
     ("stiffness = 1.0e7", "stiffness = 1.0e300", "end_stops.stiffness = 1e+300 is outside"),
     ("bulk_modulus_factor = 1.0", "bulk_modulus_factor = 1e300",
      "mismatch.bulk_modulus_factor = 1e+300 is outside"),
@@ -494,9 +528,13 @@ def _pressure_noise_pa(params, truth) -> float:
 
 # Bounds of the two integration tests. Position: 1e-8 m, 700x below the 16-bit
 # position LSB (7.2 um); pressure: a tenth of the transducer noise (20 Pa).
-# Measured on experiment 1 (12 substeps, h = 83 us): h vs h/2 2.2e-9 m and
-# 3.9 Pa, RK4 vs CVODES 2.1e-9 m and 3.7 Pa (six noise seeds: at most 4.2e-9 m
-# and 5.5 Pa); with 6 substeps the difference is 7.6e-8 m and 220 Pa.
+# The replayed command is the default controller's; its error peaks where the
+# piston breaks away from the stick band at the start of the move. Measured at
+# the substeps the plant picks: friction x1 (15, h = 67 us) h vs h/2 2.9e-9 m
+# and 8.0 Pa, RK4 vs CVODES 3.2e-9 m and 8.7 Pa; friction x2 (24) 6.8e-9 m and
+# 18.8 Pa, 6.2e-9 m and 17.4 Pa. With the former fixed 12 substeps friction x1
+# gives 7.2e-9 m and 20.3 Pa against CVODES; friction x2 at 15 (the stability
+# limit alone) 4.1e-8 m and 114 Pa.
 POSITION_BOUND = 1e-8
 
 
@@ -514,8 +552,8 @@ def test_rk4_step_agrees_with_cvodes_on_experiment_1(params, truth, experiment1_
     # same bounds as the halving test: RK4 at h is the coarser of the two
     assert np.abs(rk4[:, 0] - cvodes[:, 0]).max() < POSITION_BOUND
     assert np.abs(rk4[:, 2:4] - cvodes[:, 2:4]).max() < 0.1 * _pressure_noise_pa(params, truth)
-    # m/s; measured 7.6e-6, in single samples at velocity reversals where the
-    # stick regularization is stiffest; the position it integrates to stays at 2e-9 m
+    # m/s; measured 3.1e-6 (x1) and 5.6e-6 (x2), in single samples where the
+    # stick regularization is stiffest; the position it integrates to stays below 1e-8 m
     assert np.abs(rk4[:, 1] - cvodes[:, 1]).max() < 1e-4
 
 

@@ -89,15 +89,15 @@ static uint32_t hydrosmc_params_checksum(const hydrosmc_params *params) {
 
 void hydrosmc_default_params(hydrosmc_params *params) {
   if (params != NULL) {
-  params->k0 = 125.0;
-  params->kp = 11054.0;
-  params->kv = 175.0;
+  params->k0 = 152.19720233377615;
+  params->kp = 419016.74719661806;
+  params->kv = 182.63664280053138;
   params->nu = 83.299999999999997;
   params->F_c0 = 20.0;
-  params->mu0 = 106.64392258510217;
-  params->mu1 = 5257.0310800014931;
-  params->mu2 = 137433.06869953126;
-  params->mu3 = 1756515.9999338288;
+  params->mu0 = 76.158790605631452;
+  params->mu1 = 2681.0715269277293;
+  params->mu2 = 50054.488483819347;
+  params->mu3 = 456864.92988331633;
   }
 }
 
@@ -367,15 +367,19 @@ static uint32_t hydrosmc_monitor(hydrosmc_controller *ctl, hydrosmc_real x_p, hy
   return faults;
 }
 
-/* The model checks of a valid sample once the observer runs: the observer's
- * one-sample prediction z0 against the reading (POSITION_JUMP, always armed)
- * and the mass balances, over two half samples when a missed cycle is
- * bridged (the readings in between interpolated). */
+/* The model checks of a valid sample once the observer runs: the reading
+ * against the last one (POSITION_JUMP, always armed: the piston cannot move
+ * half the bound in a sample) and the mass balances, over two half samples
+ * when a missed cycle is bridged (the readings in between interpolated).
+ * The jump is checked against the last reading, not the observer's
+ * prediction z0: against a blocked piston (an obstacle, a workpiece) the
+ * pressures rise faster than the load estimate can follow, z0 runs ahead of
+ * a piston that stands still, and the check would flag a healthy sensor. */
 static uint32_t hydrosmc_model_faults(hydrosmc_controller *ctl, const hydrosmc_input *input,
                                       int bridge) {
   uint32_t faults = 0u;
-  if (!(hydrosmc_abs(ctl->state.z0 - input->x_p) <= (bridge != 0 ? HYDROSMC_TWO : HYDROSMC_ONE)
-        * HYDROSMC_JUMP_BOUND)) {
+  const hydrosmc_real samples = (bridge != 0) ? HYDROSMC_TWO : HYDROSMC_ONE;
+  if (!(hydrosmc_abs(input->x_p - ctl->last_x_p) <= (samples * HYDROSMC_JUMP_BOUND))) {
     faults |= HYDROSMC_STATUS_POSITION_JUMP;
   }
   if (bridge != 0) {

@@ -80,15 +80,15 @@ static uint32_t hydrosmc_params_checksum(const hydrosmc_params *params) {
 
 void hydrosmc_default_params(hydrosmc_params *params) {
   if (params != NULL) {
-  params->k0 = 125.0f;
-  params->kp = 11054.0f;
-  params->kv = 175.0f;
+  params->k0 = 152.197205f;
+  params->kp = 419016.75f;
+  params->kv = 182.636642f;
   params->nu = 83.3000031f;
   params->F_c0 = 20.0f;
-  params->mu0 = 106.643921f;
-  params->mu1 = 5257.03125f;
-  params->mu2 = 137433.062f;
-  params->mu3 = 1756516.0f;
+  params->mu0 = 76.1587906f;
+  params->mu1 = 2681.07153f;
+  params->mu2 = 50054.4883f;
+  params->mu3 = 456864.938f;
   }
 }
 
@@ -358,15 +358,19 @@ static uint32_t hydrosmc_monitor(hydrosmc_controller *ctl, hydrosmc_real x_p, hy
   return faults;
 }
 
-/* The model checks of a valid sample once the observer runs: the observer's
- * one-sample prediction z0 against the reading (POSITION_JUMP, always armed)
- * and the mass balances, over two half samples when a missed cycle is
- * bridged (the readings in between interpolated). */
+/* The model checks of a valid sample once the observer runs: the reading
+ * against the last one (POSITION_JUMP, always armed: the piston cannot move
+ * half the bound in a sample) and the mass balances, over two half samples
+ * when a missed cycle is bridged (the readings in between interpolated).
+ * The jump is checked against the last reading, not the observer's
+ * prediction z0: against a blocked piston (an obstacle, a workpiece) the
+ * pressures rise faster than the load estimate can follow, z0 runs ahead of
+ * a piston that stands still, and the check would flag a healthy sensor. */
 static uint32_t hydrosmc_model_faults(hydrosmc_controller *ctl, const hydrosmc_input *input,
                                       int bridge) {
   uint32_t faults = 0u;
-  if (!(hydrosmc_abs(ctl->state.z0 - input->x_p) <= (bridge != 0 ? HYDROSMC_TWO : HYDROSMC_ONE)
-        * HYDROSMC_JUMP_BOUND)) {
+  const hydrosmc_real samples = (bridge != 0) ? HYDROSMC_TWO : HYDROSMC_ONE;
+  if (!(hydrosmc_abs(input->x_p - ctl->last_x_p) <= (samples * HYDROSMC_JUMP_BOUND))) {
     faults |= HYDROSMC_STATUS_POSITION_JUMP;
   }
   if (bridge != 0) {

@@ -10,7 +10,13 @@
   substeps, sensors; the step with the actuator's faults as inputs, the
   load-holding shut-off valve's ramp) and the CVODES reference.
 """
-from .equations import N_TRUTH, TRUTH_STATE_NAMES, truth_friction_force
+from .equations import (
+    N_TRUTH,
+    SENSED_STATES,
+    TRUTH_STATE_DOCS,
+    TRUTH_STATE_NAMES,
+    truth_friction_force,
+)
 from .model import (
     ShutoffValve,
     TruthPlant,
@@ -21,6 +27,7 @@ from .model import (
 )
 from .parameters import DEFAULT_TRUTH_FILE, TruthParams, load_truth_params
 
-__all__ = ["DEFAULT_TRUTH_FILE", "N_TRUTH", "TRUTH_STATE_NAMES", "ShutoffValve", "TruthParams",
-           "TruthPlant", "build_actuated_step", "build_truth_plant", "cvodes_step_function",
+__all__ = ["DEFAULT_TRUTH_FILE", "N_TRUTH", "SENSED_STATES", "TRUTH_STATE_DOCS",
+           "TRUTH_STATE_NAMES", "ShutoffValve", "TruthParams", "TruthPlant",
+           "build_actuated_step", "build_truth_plant", "cvodes_step_function",
            "equilibrium_state", "load_truth_params", "truth_friction_force"]

@@ -15,6 +15,18 @@ from .parameters import TruthParams
 
 TRUTH_STATE_NAMES = ("x_p", "v_p", "p_A", "p_B", "x_spool", "v_spool", "F_load")
 N_TRUTH = len(TRUTH_STATE_NAMES)
+#: One line per truth state, unit in brackets (the FMU of the plant reads them).
+TRUTH_STATE_DOCS = {
+    "x_p": "true piston position [m], 0 = fully retracted",
+    "v_p": "true piston velocity [m/s]",
+    "p_A": "true pressure in chamber A (piston side) [Pa]",
+    "p_B": "true pressure in chamber B (rod side) [Pa]",
+    "x_spool": "valve spool position, normalized to the full opening",
+    "v_spool": "valve spool velocity [1/s]",
+    "F_load": "load force on the piston, positive opposes extension [N]",
+}
+#: The sensed states, in the order of ``truth_sensors``' output ``meas``.
+SENSED_STATES = ("x_p", "p_A", "p_B")
 
 
 def signed_root(pressure_drop, smoothing_pressure):
@@ -180,7 +192,8 @@ def sensor_expr(truth: TruthParams, x, noise_volt):
     0 V is at ``-overtravel`` (:attr:`design.Params.position_sensor_span`),
     the pressure transducers' at 0 Pa.
     """
-    return sensor_reading_expr(truth, (x[0], x[2], x[3]), noise_volt)
+    values = tuple(x[TRUTH_STATE_NAMES.index(name)] for name in SENSED_STATES)
+    return sensor_reading_expr(truth, values, noise_volt)
 
 
 def sensor_channels(truth: TruthParams) -> tuple[tuple[float, float], ...]:

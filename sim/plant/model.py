@@ -29,8 +29,8 @@ Physics beyond the design model (numbers in ``sim/plant/truth_plant.toml``):
   both valve flows; :class:`ShutoffValve` ramps it over the truth file's
   switching time) and a spool that can jam (``spool_free`` = 0 freezes it).
 
-Integration: classic RK4, ``substeps`` steps per sample (83 us by default;
-``sim/plant/stiffness.py`` bounds the step by the stiffest mode).
+Integration: classic RK4, ``substeps`` steps per sample: the file's accuracy
+floor (12, 83 us) or more, as the stiffest mode needs (``sim/plant/stiffness.py``).
 
 Every nonlinearity is a rational or polynomial expression with square roots
 (no exp, tanh or pow): emitted as C they are a few instructions each, which
@@ -47,7 +47,7 @@ from design.discretization import rk4_step
 
 from .equations import N_TRUTH, amplified_rhs_expr, sensor_expr, truth_rhs_expr, valve_amplifier
 from .parameters import TruthParams
-from .stiffness import check_substeps
+from .stiffness import resolve_substeps
 
 
 @dataclass(frozen=True)
@@ -99,14 +99,21 @@ def truth_rhs_function(truth: TruthParams) -> ca.Function:
 def build_truth_plant(truth: TruthParams) -> TruthPlant:
     """Build the truth plant's named functions from ``truth``.
 
+    The plant picks its substeps (:func:`sim.plant.stiffness.resolve_substeps`:
+    the file's accuracy floor or more, as its stiffest mode needs); the
+    returned :attr:`TruthPlant.truth` holds the number used.
+
     Raises
     ------
     design.parameters.ParameterError
-        If ``truth.substeps`` cannot resolve the plant's stiffest mode
-        (:func:`sim.plant.stiffness.check_substeps`): no plant is built whose
-        integration would be unstable.
+        If an explicit ``truth.substeps`` cannot resolve the plant's stiffest
+        mode (:func:`sim.plant.stiffness.check_substeps`): no plant is built
+        whose integration would be unstable.
     """
-    check_substeps(truth)
+    truth = resolve_substeps(truth)
+    substeps = truth.substeps
+    if substeps is None:                      # resolve_substeps always sets it
+        raise RuntimeError("the truth plant's substeps were not resolved")
     x = ca.SX.sym("x_truth", N_TRUTH)
     u, f_ref = ca.SX.sym("u"), ca.SX.sym("F_load_ref")
     rhs = truth_rhs_function(truth)
@@ -115,7 +122,7 @@ def build_truth_plant(truth: TruthParams) -> TruthPlant:
                        [amplified_rhs_expr(truth, x, u_valve, f_ref)])
     amplified = valve_amplifier(u)
     x_next = _clamp_state(truth, x, f_ref)
-    for _ in range(truth.substeps):
+    for _ in range(substeps):
         x_next = _clamp_state(truth, rk4_step(held, x_next, (amplified, f_ref), truth.substep),
                               f_ref)
     step = ca.Function("truth_plant_step", [x, u, f_ref], [x_next],
@@ -135,7 +142,10 @@ def build_actuated_step(truth: TruthParams) -> ca.Function:
     where it is). With both at 1 it is the healthy step, number for number.
     Built separately (the fault campaign needs it, the experiments do not).
     """
-    check_substeps(truth)
+    truth = resolve_substeps(truth)         # the same substeps as build_truth_plant
+    substeps = truth.substeps
+    if substeps is None:                      # resolve_substeps always sets it
+        raise RuntimeError("the truth plant's substeps were not resolved")
     x = ca.SX.sym("x_truth", N_TRUTH)
     u, f_ref = ca.SX.sym("u"), ca.SX.sym("F_load_ref")
     opening, free = ca.SX.sym("shutoff_opening"), ca.SX.sym("spool_free")
@@ -144,7 +154,7 @@ def build_actuated_step(truth: TruthParams) -> ca.Function:
                        [amplified_rhs_expr(truth, x, u_valve, f_ref, opening, free)])
     inputs = (valve_amplifier(u), f_ref, ca.fmin(ca.fmax(opening, 0), 1), free)
     x_next = _clamp_state(truth, x, f_ref)
-    for _ in range(truth.substeps):
+    for _ in range(substeps):
         x_next = _clamp_state(truth, rk4_step(held, x_next, inputs, truth.substep), f_ref)
     return ca.Function("truth_plant_actuated_step", [x, u, f_ref, opening, free], [x_next],
                        ["x_truth", "u", "F_load_ref", "shutoff_opening", "spool_free"],
@@ -171,8 +181,10 @@ class ShutoffValve:
         return self.opening
 
 
-def equilibrium_state(truth: TruthParams, x_p0: float, f_load0: float = 0.0):
+def equilibrium_state(truth: TruthParams, x_p0: float | ca.SX, f_load0: float | ca.SX = 0.0):
     """A resting truth state at ``x_p0`` [m] holding the load ``f_load0`` [N].
+
+    Numbers or CasADi symbols (the plant FMU emits it as C).
 
     The valve is closed; the chamber pressures balance the load (and are
     chosen so that the sum is the supply pressure, the centred valve's

@@ -3,7 +3,7 @@
 ``sim/plant/truth_plant.toml`` holds only what the design does not know
 (spool travel limit, flow smoothing, cavitation, relief, end stops, Stribeck
 friction, the load cylinder's lag, the shut-off valve's switching time, the
-noise seed, integration step) and mismatch factors. Every Table 1, bench,
+noise seed, the integration floor) and mismatch factors. Every Table 1, bench,
 valve and sensor number comes from the design's parameter file through
 :func:`design.load_params`; the validation reuses the
 design's checks, so a wrong key fails with the same kind of
@@ -23,10 +23,10 @@ from design.parameters import (
     check_value,
     load_params,
     read_toml,
-    schema_keys,
     shown_value,
     validate_tables,
 )
+from design.parameters import schema_keys as design_schema_keys
 
 DEFAULT_TRUTH_FILE = Path(__file__).with_name("truth_plant.toml")
 #: Largest count accepted (2^53: every integer up to it is exact as a double,
@@ -58,7 +58,7 @@ class TruthParams:
     load_time_constant: float        #: T_L [s], 0 = ideal force source
     shutoff_switching_time: float    #: the shut-off valve's full stroke, open <-> closed [s]
     noise_seed: int                  #: numpy default_rng seed
-    substeps: int                    #: RK4 steps per sample
+    min_substeps: int                #: RK4 steps per sample at least: the accuracy floor
     computation_delay: bool          #: u applied one sample late
     bulk_modulus_factor: float       #: truth / design [-]
     moving_mass_factor: float        #: truth / design [-]
@@ -68,6 +68,11 @@ class TruthParams:
     valve_damping_factor: float      #: truth / design spool damping ratio [-]
     sensor_noise_factor: float       #: truth / design transducer noise [-]
     source: str = "<memory>"
+    #: RK4 steps per sample. None (what the file gives) until the plant is built:
+    #: :func:`sim.plant.stiffness.resolve_substeps` picks max(min_substeps, what the
+    #: stiffest mode needs). A number set by :meth:`with_overrides` is used as it is
+    #: (and refused by the plant builder if the stiffest mode needs more).
+    substeps: int | None = None
 
     @property
     def plant(self) -> Params:
@@ -124,11 +129,20 @@ class TruthParams:
 
     @property
     def substep(self) -> float:
-        """Integration step h = tau / substeps [s]."""
+        """Integration step h = tau / substeps [s] (of a plant's resolved ``truth``)."""
+        if self.substeps is None:
+            raise ValueError("substeps are chosen when the plant is built: use the "
+                             "TruthPlant's truth (sim.plant.build_truth_plant)")
         return self.design.sample_time / self.substeps
 
     def with_overrides(self, **changes) -> "TruthParams":
-        """A copy with attributes replaced (e.g. ``substeps=20``), validated again."""
+        """A copy with attributes replaced (e.g. ``friction_factor=2``), validated again.
+
+        A changed plant gets its substeps chosen again when it is built, unless
+        ``substeps`` is among the changes.
+        """
+        if "substeps" not in changes:
+            changes["substeps"] = None
         candidate = replace(self, **changes)
         _validate_consistency(candidate)
         return candidate
@@ -152,7 +166,7 @@ _SCHEMA = {
     ("load", "force_loop_time_constant"): ("load_time_constant", None, "nonnegative"),
     ("shutoff", "switching_time"): ("shutoff_switching_time", None, "positive"),
     ("sensors", "noise_seed"): ("noise_seed", None, "seed"),
-    ("integration", "substeps"): ("substeps", None, "count"),
+    ("integration", "min_substeps"): ("min_substeps", None, "count"),
     ("loop", "computation_delay"): ("computation_delay", None, "flag"),
     ("mismatch", "bulk_modulus_factor"): ("bulk_modulus_factor", None, "positive"),
     ("mismatch", "moving_mass_factor"): ("moving_mass_factor", None, "positive"),
@@ -162,6 +176,12 @@ _SCHEMA = {
     ("mismatch", "valve_damping_factor"): ("valve_damping_factor", None, "positive"),
     ("mismatch", "sensor_noise_factor"): ("sensor_noise_factor", None, "nonnegative"),
 }
+
+
+def schema_keys() -> dict[str, tuple[str, float | None]]:
+    """TruthParams attribute -> (``section.key`` of the truth file, its scale to SI or None)."""
+    return {attribute: (f"{section}.{key}", scale)
+            for (section, key), (attribute, scale, _) in _SCHEMA.items()}
 
 
 def _check_value(value, rule: str, where: str):
@@ -190,9 +210,11 @@ def _check_value(value, rule: str, where: str):
 def _validate_consistency(truth: TruthParams) -> None:
     """Checks between keys: the travel limit, the load lag is resolvable, ...
 
-    Whether the substeps resolve the plant's stiffest mode needs the plant's
-    equations; :func:`sim.plant.model.build_truth_plant` checks it
-    (:func:`sim.plant.stiffness.check_substeps`) before it builds a plant.
+    How many substeps the plant's stiffest mode needs depends on the plant's
+    equations; :func:`sim.plant.model.build_truth_plant` chooses them
+    (:func:`sim.plant.stiffness.resolve_substeps`) before it builds a plant.
+    The load lag is checked against the longest step the file allows,
+    ``tau / min_substeps`` (or the explicit one).
     """
     where = truth.source
     low, high = representable_range("double")
@@ -204,15 +226,17 @@ def _validate_consistency(truth: TruthParams) -> None:
                 f"the simulation (double) keeps it and its products finite")
     problem = numeric_range.first_problem(
         {f.name: getattr(truth.plant, f.name) for f in fields(Params) if f.name != "source"},
-        schema_keys(), "double")
+        design_schema_keys(), "double")
     if problem is not None:
         raise ParameterError(f"{where}: with its [mismatch] factors applied, {problem}")
     if not 0.0 < truth.spool_travel_limit <= 1.5:
         raise ParameterError(f"{where}: valve.spool_travel_limit must be in (0, 1.5]")
-    if 0.0 < truth.load_time_constant < truth.substep:
+    longest_step = truth.sample_time / (truth.min_substeps if truth.substeps is None
+                                        else truth.substeps)
+    if 0.0 < truth.load_time_constant < longest_step:
         raise ParameterError(
             f"{where}: load.force_loop_time_constant {truth.load_time_constant} s is shorter "
-            f"than the integration step {truth.substep} s; use 0 for an ideal source")
+            f"than the integration step {longest_step} s; use 0 for an ideal source")
 
 
 def truth_params_from_dict(data: dict, design: Params, source: str = "<memory>") -> TruthParams:

@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -62,6 +62,14 @@ MAX_STEP_EIGENVALUE = 2.0
 #: 1/120: RK4's local error on a linear mode, ``exp(z) - R(z) = z^5/120 + O(z^6)``,
 #: as the reciprocal (the substeps' upper bound, module docstring).
 RK4_ERROR_CONSTANT = 120.0
+#: h |lambda| the plant chooses for its stiffest eigenvalue: accuracy, not only
+#: stability. Measured on experiment 1 (the default controller's valve command
+#: replayed open loop, RK4 against CVODES): the error peaks where the piston
+#: breaks away from the stick band, and it is within the tests' bound (1e-8 m,
+#: 20 Pa) below h |lambda| = 1.4 with the shipped friction (12 substeps, 1.47:
+#: 20.3 Pa) and below 1.2 with twice it (24 substeps: 6.3e-9 m, 17.6 Pa); RK4's
+#: error falls with (h |lambda|)^4 (docs/simulator.md, "Integration").
+ACCURATE_STEP_EIGENVALUE = 1.2
 #: First contact, as a share of the deepest static penetration (inside the
 #: contact, where the Hunt-Crossley force is differentiable).
 TOUCH_FRACTION = 1e-3
@@ -134,7 +142,23 @@ def most_substeps(truth: TruthParams, mode: StiffestMode | None = None) -> int:
     return max(1, math.ceil(stiffness / step))
 
 
-def check_substeps(truth: TruthParams) -> None:
+def required_substeps(truth: TruthParams, mode: StiffestMode | None = None,
+                      limit: float = MAX_STEP_EIGENVALUE) -> int:
+    """Fewest RK4 steps per sample with ``h |lambda| <= limit``.
+
+    ``lambda`` is the stiffest eigenvalue over the envelope's corners
+    (:func:`stiffest_mode`, computed unless ``mode`` is given): the friction
+    regularization at rest (its slope F_s / v_eps grows with the friction and
+    shrinks with the stick band), end-stop contact, orifice, relief and air
+    release at their steepest. ``limit`` is :data:`MAX_STEP_EIGENVALUE` for
+    stability (the module docstring says why 2) or
+    :data:`ACCURATE_STEP_EIGENVALUE` for accuracy.
+    """
+    mode = stiffest_mode(truth) if mode is None else mode
+    return max(1, math.ceil(truth.sample_time * mode.magnitude / limit))
+
+
+def check_substeps(truth: TruthParams, key: str = "integration.substeps") -> None:
     """Raise :class:`ParameterError` unless ``truth.substeps`` resolves the stiffest mode.
 
     The substep must satisfy ``h |lambda| <= MAX_STEP_EIGENVALUE`` for every
@@ -142,8 +166,12 @@ def check_substeps(truth: TruthParams) -> None:
     regularization at rest, end-stop contact, orifice, relief and air release
     at their steepest; the module docstring says why 2), and there must be
     no more substeps than :func:`most_substeps` (beyond it the readings
-    cannot change; a huge count would only never finish building).
+    cannot change; a huge count would only never finish building). For an
+    explicit substep count (:meth:`TruthParams.with_overrides`); the
+    automatic choice (:func:`resolve_substeps`) always resolves it.
     """
+    if truth.substeps is None:
+        raise ValueError("check_substeps needs an explicit count (resolve_substeps chooses one)")
     mode = stiffest_mode(truth)
     if not math.isfinite(mode.magnitude):
         raise ParameterError(
@@ -152,13 +180,35 @@ def check_substeps(truth: TruthParams) -> None:
     most = most_substeps(truth, mode)
     if truth.substeps > most:
         raise ParameterError(
-            f"{truth.source}: integration.substeps = {truth.substeps} is too many: above "
+            f"{truth.source}: {key} = {truth.substeps} is too many: above "
             f"{most} even the stiffest mode ({mode.describe()}) is integrated to within one "
             f"step of the {truth.adc_bits}-bit ADC per sample, so more cannot change what the "
             f"sensors report, only the cost (sim/plant/stiffness.py)")
     if truth.substep * mode.magnitude > MAX_STEP_EIGENVALUE:
         raise ParameterError(
-            f"{truth.source}: integration.substeps = {truth.substeps} is too few: h*|lambda| = "
+            f"{truth.source}: substeps = {truth.substeps} is too few: h*|lambda| = "
             f"{truth.substep * mode.magnitude:.2f} exceeds {MAX_STEP_EIGENVALUE} for the "
             f"stiffest mode, {mode.describe()} (RK4 is stable up to 2.78 on the real axis; "
-            f"at 2 it still damps that mode threefold per step)")
+            f"at 2 it still damps that mode threefold per step; leave substeps to the "
+            f"plant: it needs {required_substeps(truth, mode)})")
+
+
+def resolve_substeps(truth: TruthParams) -> TruthParams:
+    """``truth`` with its substeps chosen from its stiffest mode, within the accuracy bound.
+
+    ``max(min_substeps, required_substeps(..., ACCURATE_STEP_EIGENVALUE))``:
+    the stiffest mode (more friction, a narrower stick band, stiffer stops)
+    sets the step for accuracy, which also keeps it stable (1.2 < 2);
+    ``integration.min_substeps`` is the floor for what the stiffest mode does
+    not see (the oil column, ~1e3 rad/s, in a plant without friction). The
+    integration tests of tests/test_truth_plant.py measure both. An explicit
+    ``substeps`` is kept and checked for stability (:func:`check_substeps`).
+    """
+    if truth.substeps is not None:
+        check_substeps(truth)
+        return truth
+    accurate = required_substeps(truth, limit=ACCURATE_STEP_EIGENVALUE)
+    chosen = replace(truth, substeps=max(truth.min_substeps, accurate))
+    # the floor of the file may still be too many (a count no build finishes)
+    check_substeps(chosen, key="integration.min_substeps")
+    return chosen

@@ -1,12 +1,8 @@
 """A standalone C ``main`` that closes the loop without Python (rendered, not committed).
 
 It runs the generated controller (``hydrosmc_step``) against the generated
-design plant (``hydrosmc_plant_step``, friction from
-``hydrosmc_friction_model``) for the paper's experiment 2 and prints CSV.
-The plant gets u through the valve's data-sheet lag (:class:`SpoolLag`, the
-spool model of design/monitor.py, in double): the design plant's valve is
-ideal, and the wrapper's mass balances expect the valve its parameter file
-describes (an ideal valve is one that does not follow its data sheet).
+design plant behind its valve lag (``hydrosmc_valve_plant_step``, friction
+from ``hydrosmc_friction_model``) for the paper's experiment 2 and prints CSV.
 It uses ``stdio.h`` for its output, so it is a test and demo program, not a
 PLC file: it is rendered into a build folder, never into ``generated_c/``.
 
@@ -26,7 +22,6 @@ import numpy as np
 from codegen.wrapper import c_literal
 from design import Params, build_design
 from design.controller import GAIN_NAMES, default_gains
-from design.monitor import spool_lag_discrete
 
 TEMPLATE = Path(__file__).with_name("standalone_main.c.in")
 
@@ -41,7 +36,8 @@ class SinusoidRun:
     The load is constant: 300 N opposing extension, a quarter of what the
     cylinder can push at 60 bar (about 1.2 kN) and well inside the 300 kg
     load cell, i.e. a load the bench's load cylinder can hold. The plant is
-    the design model with the nominal friction (21).
+    the design model with the nominal friction (21) behind the data-sheet
+    valve lag (the default controller is derived for it).
     """
 
     duration: float = 2.0          #: [s]
@@ -66,37 +62,15 @@ class SinusoidRun:
         return int(round(self.duration / params.sample_time))
 
     def initial_plant_state(self, params: Params) -> list[float]:
-        """Piston at rest at the reference's start, pressures holding the load.
+        """Piston at rest at the reference's start, pressures holding the load,
+        spool centred and at rest.
 
         p_B is put halfway between tank and supply; p_A follows from the
         force balance A_k (p_A - alpha p_B) = F_ext (at rest F_r = 0).
         """
         p_b = 0.5 * (params.supply_pressure + params.tank_pressure)
         p_a = params.area_ratio * p_b + self.load / params.piston_area
-        return [self.offset, 0.0, p_a, p_b]
-
-
-class SpoolLag:
-    """The data sheet's spool lag in double, as the standalone program computes it.
-
-    ``opening(u)`` advances the spool over one sample with u held and returns
-    its mean opening over the sample (what the plant gets), with the C
-    program's operation order.
-    """
-
-    def __init__(self, params: Params):
-        a_d, b_d = spool_lag_discrete(params)
-        self.a11, self.a12, self.a21, self.a22 = (float(v) for v in a_d.ravel())
-        self.b1, self.b2 = float(b_d[0]), float(b_d[1])
-        self.spool = 0.0
-        self.rate = 0.0
-
-    def opening(self, u: float) -> float:
-        spool = (self.a11 * self.spool + self.a12 * self.rate) + self.b1 * u
-        self.rate = (self.a21 * self.spool + self.a22 * self.rate) + self.b2 * u
-        mean = 0.5 * (self.spool + spool)
-        self.spool = spool
-        return mean
+        return [self.offset, 0.0, p_a, p_b, 0.0, 0.0]
 
 
 def sinusoid_signals(run: SinusoidRun, tau: float, k: int) -> tuple[float, float, float, float]:
@@ -114,8 +88,8 @@ def render_standalone_main(params: Params, precision: str, run: SinusoidRun = Si
     design = build_design(params)
     if design.friction_model.name_in() != ["v", "nu", "F_c0"]:
         raise ValueError(f"friction_model inputs changed: {design.friction_model.name_in()}")
-    if design.plant_step.name_in() != ["x", "u", "F_ext", "F_r"]:
-        raise ValueError(f"plant_step inputs changed: {design.plant_step.name_in()}")
+    if design.valve_plant_step.name_in() != ["x", "u", "F_ext", "F_r"]:
+        raise ValueError(f"valve_plant_step inputs changed: {design.valve_plant_step.name_in()}")
     def literal(value):          # the program's time and reference are double
         return c_literal(value, "double")
 
@@ -133,7 +107,5 @@ def render_standalone_main(params: Params, precision: str, run: SinusoidRun = Si
         load=real(run.load), load_compensation=int(run.modes[0]),
         friction_compensation=int(run.modes[1]), velocity_from_filter=int(run.modes[2]),
         columns=",".join(CSV_COLUMNS),
-        **{name: literal(getattr(SpoolLag(params), name))
-           for name in ("a11", "a12", "a21", "a22", "b1", "b2")},
         set_params="\n".join(f"  params.{name} = {real(value)};"
                              for name, value in zip(GAIN_NAMES, run.gains(params), strict=True)))
