@@ -366,7 +366,8 @@ def _state_store(index: int, name: str) -> str:
     """Store of one next state, clamped to its bound (*limited set if it had to be)."""
     low, high = STATE_BOUND_MACROS[name]
     if _symmetric(name):
-        return f"  ctl->state.{name} = hydrosmc_clamp_symmetric({STATE_OUTPUT}[{index}], {high}, limited);"
+        return (f"  ctl->state.{name} = hydrosmc_clamp_symmetric({STATE_OUTPUT}[{index}], {high}, "
+                "limited);")
     return f"  ctl->state.{name} = hydrosmc_clamp({STATE_OUTPUT}[{index}], {low}, {high}, limited);"
 
 

@@ -45,7 +45,7 @@ def spool_lag_discrete(params: Params) -> tuple[np.ndarray, np.ndarray]:
     State ``(s [-], s' [1/s])``; the exponential of the augmented matrix
     ``[[A, b], [0, 0]] tau`` gives both at once.
     """
-    from scipy.linalg import expm   # here: scipy is slow to import and codegen needs it once
+    from scipy.linalg import expm  # here: scipy is slow to import and codegen needs it once
 
     omega, zeta = params.valve_natural_frequency, params.valve_damping_ratio
     augmented = np.zeros((3, 3))
@@ -56,7 +56,8 @@ def spool_lag_discrete(params: Params) -> tuple[np.ndarray, np.ndarray]:
 
 
 def chamber_balance_function(params: Params) -> ca.Function:
-    """``chamber_balance(previous[3], meas[3], s_mean) -> (e_A, e_B, f_A, f_B, c_A, c_B, g_A, g_B)``.
+    """``chamber_balance(previous[3], meas[3], s_mean)``
+    ``-> (e_A, e_B, f_A, f_B, c_A, c_B, g_A, g_B)``.
 
     ``previous`` and ``meas`` are (x_p [m], p_A [Pa], p_B [Pa]) at t_(k-1) and
     t_k, ``s_mean`` the spool's mean opening over the sample. In metres of

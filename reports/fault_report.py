@@ -83,7 +83,8 @@ def acceptance(runs: list[ScenarioRun]) -> dict:
                               and m["travel_while_faulty_m"] > TRAVEL_LIMIT],
         "unsafe_after_flag": [m["scenario"] for m in faulty if m["safe_after_flag"] is False],
         "reference_end_stop_contact": [m["scenario"] for m in faulty
-                                       if m["fault_class"] == "reference" and m["end_stop_contact"]],
+                                       if m["fault_class"] == "reference"
+                                       and m["end_stop_contact"]],
     }
 
 
@@ -136,7 +137,8 @@ def class_figures(runs: list[ScenarioRun], folder: Path) -> list[Path]:
 
 
 def write_campaign_report(runs: list[ScenarioRun], folder: Path) -> dict:
-    """``campaign.json``, ``campaign.md`` and the class figures into ``folder``; returns the JSON."""
+    """``campaign.json``, ``campaign.md`` and the class figures into ``folder``;
+    returns the JSON."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     class_figures(runs, folder)
@@ -160,7 +162,8 @@ def main(argv: list[str] | None = None) -> int:
     from sim.experiments import make_setup
     from sim.faults import campaign_files, run_campaign
 
-    parser = argparse.ArgumentParser(prog="python -m reports.fault_report", description=main.__doc__)
+    parser = argparse.ArgumentParser(prog="python -m reports.fault_report",
+                                     description=main.__doc__)
     parser.add_argument("--docs", type=Path, default=DOCS, help="markdown file with the block")
     parser.add_argument("--figures", type=Path, default=FIGURES, help="folder of the figures")
     args = parser.parse_args(argv)

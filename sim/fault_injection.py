@@ -33,6 +33,7 @@ twin see the same sensor noise.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -65,7 +66,7 @@ class Injector:
         self.values = [si_value(f, params) if isinstance(f.value, float) else None
                        for f in self.faults]
         self.rngs = [np.random.default_rng([scenario.seed, i]) for i in range(len(self.faults))]
-        self.held: dict[int, object] = {}
+        self.held: dict[int, Any] = {}     # a frozen value per fault: reading, command or counter
 
     def _window(self, index: int, k: int) -> bool:
         start, end = fault_window(self.faults[index], self.tau)
@@ -125,9 +126,9 @@ class Injector:
                 if fault.value == "hold":
                     free = 0.0
                 else:
-                    out = float(self.values[index])     # type: ignore[arg-type]
+                    out = float(self.values[index])
             elif fault.kind == "freeze":
-                out = float(self.held.setdefault(index, command))  # type: ignore[arg-type]
+                out = float(self.held.setdefault(index, command))
             else:
                 out += self._additive(index, k)
         return out, free
@@ -157,7 +158,7 @@ class Injector:
         period = 1
         for index, fault in self.active("cycle", k):
             if fault.kind == "skip":
-                period = max(period, int(self.values[index]))   # type: ignore[arg-type]
+                period = max(period, int(self.values[index]))
         return period
 
     def skip_start(self, k: int) -> int | None:
@@ -171,7 +172,7 @@ class Injector:
         value = counter
         for index, fault in self.active("cycle", k):
             if fault.kind == "freeze":
-                value = int(self.held.setdefault(index, counter))      # type: ignore[arg-type]
+                value = int(self.held.setdefault(index, counter))
             elif fault.kind == "jump":
-                value = counter + int(self.values[index])              # type: ignore[arg-type]
+                value = counter + int(self.values[index])
         return value % (1 << 32)

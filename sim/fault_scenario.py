@@ -138,7 +138,8 @@ def fault_from_table(table: dict, where: str) -> Fault:
     allowed = {"target", "kind", "start_s", "duration_s", "value", "scale", "period_s"}
     unknown = sorted(set(table) - allowed)
     if unknown:
-        raise ScenarioError(f"{where}: unknown key {unknown[0]} (known: {', '.join(sorted(allowed))})")
+        raise ScenarioError(f"{where}: unknown key {unknown[0]} "
+                            f"(known: {', '.join(sorted(allowed))})")
     for key in ("target", "kind", "start_s"):
         if key not in table:
             raise ScenarioError(f"{where}: {key} missing")
@@ -238,8 +239,8 @@ def scale_value(scale: str | None, target: str, params: Params) -> float:
     low, high = params.position_sensor_span
     spans = {"x_p": high - low, "reference": params.stroke, "p_A": params.pressure_sensor_max,
              "p_B": params.pressure_sensor_max, "spool": 1.0, "cycle": 1.0}
-    max_speed = params.flow_coefficient * math.sqrt(params.supply_pressure - params.tank_pressure) / (
-        params.area_ratio * params.piston_area)
+    drop = params.supply_pressure - params.tank_pressure
+    max_speed = params.flow_coefficient * math.sqrt(drop) / (params.area_ratio * params.piston_area)
     return {"stroke": params.stroke, "full_scale": spans[target],
             "supply": params.supply_pressure, "pressure_range": params.pressure_sensor_max,
             "max_speed": max_speed}[scale]

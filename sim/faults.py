@@ -52,7 +52,7 @@ def base_experiment(setup, name: str):
     """Experiment ``name`` of the setup's machine (its experiments file), else the paper's."""
     folder = getattr(setup, "machine_folder", None)
     if folder is not None:
-        from .experiment_file import load_experiments    # issue 11's experiments as data
+        from .experiment_file import load_experiments  # issue 11's experiments as data
         specs = load_experiments(folder.experiments)
         if name not in specs:
             raise KeyError(f"{folder.experiments} has no experiment {name!r}")
@@ -132,7 +132,8 @@ def first_flag_names(status: int) -> list[str]:
 
 
 def reaction_of(names: list[str]) -> str:
-    """What the wrapper does for flags ``names``: "u = 0, enable = 0; latched until hydrosmc_init"."""
+    """What the wrapper does for flags ``names``, e.g.
+    "u = 0, enable = 0; latched until hydrosmc_init"."""
     words = []
     for name in names:
         if name in REACTIONS:

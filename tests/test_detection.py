@@ -103,13 +103,15 @@ def test_a_frozen_reading_while_the_valve_passes_oil_is_a_mass_balance_fault(wra
     fault latches with the shut-off valve closed."""
     ctl = running(wrapper)
     ref = (X0 + 1e-3, 0.0, 0.0)
-    for k in range(200):
+    samples = 0
+    while samples < 200:
         code, out = wrapper.step(ctl, MEAS, ref)
         check_step(code, out, ctl, wrapper)
+        samples += 1
         if out["status"] & FAULT_MASK:
             break
     assert out["status"] & (BIT["MASS_BALANCE_A"] | BIT["MASS_BALANCE_B"]), hex(out["status"])
-    assert k < 30 and out["enable"] == 0 and out["u"] == 0.0
+    assert samples <= 30 and out["enable"] == 0 and out["u"] == 0.0
 
 
 def test_pressures_that_follow_the_flow_are_consistent_with_a_blocked_piston(wrapper):

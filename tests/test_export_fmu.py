@@ -17,6 +17,7 @@ import pytest
 
 from cbuild.binding import load_library
 from cbuild.compiler import STRICT_FLAGS
+from codegen.safety import RECOVERY_SAMPLES, STATUS_BITS
 from codegen.wrapper import FIELD_DOCS, StructLayouts
 from design.controller import GAIN_NAMES, MODE_NAMES, VARIANT_MODES
 from export.fmu.cosim import Slave, closed_loop
@@ -24,7 +25,6 @@ from export.fmu.csource import controller_hooks
 from export.fmu.models import controller_spec, plant_spec
 from export.fmu.package import ModelSpec, write_fmu
 from export.fmu.variables import RETURN_CODE, controller_variables
-from codegen.safety import RECOVERY_SAMPLES, STATUS_BITS
 from sim.c_loop import sensor_noise
 from sim.closed_loop import run_closed_loop
 from sim.controllers import WrapperController
@@ -287,3 +287,11 @@ def test_only_the_fmi_functions_leave_the_library(fmus, tmp_path):
                                 capture_output=True, text=True).stdout.split("\n")
         symbols = [line.split()[-1] for line in listed if line.strip()]
         assert symbols and all(s.startswith(f"fmi{fmi}") for s in symbols), symbols
+
+
+def test_the_controller_fmu_has_issue_12s_cycle_input_and_enable_output():
+    """The wrapper's cycle counter is a UInt32 input the FMU sub-steps, its drive
+    enable an Int32 output (no edit to export/: both come from the layouts)."""
+    by_name = controller_spec("double").variables.by_name()
+    assert by_name["cycle"].causality == "input" and by_name["cycle"].counter
+    assert by_name["enable"].causality == "output" and by_name["enable"].kind == "Int32"

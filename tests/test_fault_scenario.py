@@ -16,7 +16,14 @@ from design import load_params
 from hydrosmc.cli import main as hydrosmc
 from sim.experiments import EXPERIMENTS
 from sim.fault_injection import Injector, fault_window
-from sim.fault_scenario import KINDS, TARGETS, ScenarioError, load_scenario, scenario_from_dict, si_value
+from sim.fault_scenario import (
+    KINDS,
+    TARGETS,
+    ScenarioError,
+    load_scenario,
+    scenario_from_dict,
+    si_value,
+)
 from sim.faults import CAMPAIGN_DIR, campaign_files
 
 PARAMS = load_params()

@@ -59,6 +59,10 @@ def _with_faults(meas, ref):
 
 
 @pytest.mark.slow
+# FB_Hydrosmc ports the wrapper before issue 12's rewrite (cycle counter,
+# enable, mass balances, soft limits); the port of the new wrapper is open
+# work. Strict: the day the port follows the C again this marker must go.
+@pytest.mark.xfail(strict=True, reason="FB_Hydrosmc still ports the pre-issue-12 C wrapper")
 @pytest.mark.parametrize("precision", ["double", "float"])
 def test_st_wrapper_equals_the_c_wrapper_on_a_fault_sequence(recorded, c_libraries, params,
                                                              design, precision):

@@ -18,8 +18,8 @@ import pytest
 
 from cbuild import target as tgt
 from codegen.plcshape import FP_PRAGMA
-from codegen.safety import RECOVERY_SAMPLES
 from codegen.project import default_out_dir
+from codegen.safety import RECOVERY_SAMPLES
 from reports.bench import target as bench_target
 from support.codegen import PRECISIONS
 

@@ -1,9 +1,11 @@
 """``FB_Hydrosmc``: today's PLC wrapper ``hydrosmc.c`` ported to Structured Text (not exported yet).
 
-The C wrapper is being rewritten (issue 12: cycle counter, ``enable``,
-residuals, soft limits), so this port is the machinery its ST twin will
-follow, held bit for bit against ``hydrosmc_step`` on a fault sequence by
-``tests/test_st_wrapper.py``; ``hydrosmc export st`` does not write it yet.
+The C wrapper has been rewritten (issue 12: cycle counter, ``enable``,
+mass balances, soft limits) and this port still follows the wrapper before
+that rewrite: ``tests/test_st_wrapper.py`` (held bit for bit against
+``hydrosmc_step`` on a fault sequence) is a strict expected failure until the
+template follows ``hydrosmc.c.in`` and ``hydrosmc_monitor.c.in`` again;
+``hydrosmc export st`` does not write it.
 
 What is derived, and what is a port:
 

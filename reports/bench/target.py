@@ -44,11 +44,11 @@ from pathlib import Path
 import numpy as np
 
 from cbuild import target as tgt
+from cbuild.binding import load_library
 from cbuild.stack import worst_stack
 from codegen.manifest import REPO_ROOT
 from codegen.project import default_out_dir
 from design.controller import VARIANT_MODES
-from cbuild.binding import load_library
 from sim.controllers import WrapperController
 from sim.experiments import experiment_spec, loop_inputs, make_setup
 from sim.fault_injection import Injector

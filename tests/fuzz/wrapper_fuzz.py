@@ -14,7 +14,7 @@ import math
 import numpy as np
 from hypothesis import strategies as st
 
-from codegen.safety import SHUTOFF_FAULTS, RETURN_CODES, STATUS_BITS, safety_limits, state_bounds
+from codegen.safety import RETURN_CODES, SHUTOFF_FAULTS, STATUS_BITS, safety_limits, state_bounds
 from codegen.wrapper import controller_layout
 from design import load_params
 from design.controller import GAIN_NAMES, MEAS_NAMES, MODE_NAMES, REF_NAMES, default_gains
