@@ -7,10 +7,14 @@
   bit for bit, in double and in float;
 * the two FMUs stepped by FMPy reproduce the project's C loop of experiment 1
   bit for bit (so its metrics), in both stepping orders;
+* the controller FMU's friction identification gives the simulator's
+  estimates bit for bit on the identification run's recorded readings;
 * the step rule (whole samples only), the sub-stepping with a cycle counter,
   and byte-identical re-builds.
 """
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -18,13 +22,22 @@ import pytest
 from cbuild.compiler import STRICT_FLAGS
 from codegen.wrapper import FIELD_DOCS, StructLayouts
 from design.controller import GAIN_NAMES, MODE_NAMES, VARIANT_MODES
+from design.friction_id import GAIN_NAMES as IDENTIFIER_GAIN_NAMES
+from design.friction_id import IDENTIFICATION_VELOCITY_NOISE
 from export.fmu.cosim import Slave, closed_loop
 from export.fmu.csource import controller_hooks
 from export.fmu.models import controller_spec, plant_spec
 from export.fmu.package import ModelSpec, write_fmu
-from export.fmu.variables import RETURN_CODE, controller_variables
+from export.fmu.variables import (
+    IDENTIFIER_PREFIX,
+    IDENTIFY_INPUT,
+    RETURN_CODE,
+    controller_variables,
+)
 from sim.c_loop import sensor_noise
-from sim.experiments import experiment_spec, loop_inputs
+from sim.closed_loop import sample_times
+from sim.experiments import experiment_spec, loop_inputs, run_friction_id
+from sim.friction_id import identification_observer_gains, identifier_gains
 from sim.metrics import run_metrics
 from sim.setup import make_setup
 
@@ -274,3 +287,63 @@ def test_only_the_fmi_functions_leave_the_library(fmus, tmp_path):
                                 capture_output=True, text=True).stdout.split("\n")
         symbols = [line.split()[-1] for line in listed if line.strip()]
         assert symbols and all(s.startswith(f"fmi{fmi}") for s in symbols), symbols
+
+
+@pytest.fixture(scope="module")
+def identification_run():
+    """(setup, inputs, result) of the first 4 s of the friction-id experiment with the
+    C controller and estimator (``sim.experiments.run_friction_id``)."""
+    setup = make_setup("c")
+    spec = replace(experiment_spec("friction-id", setup.params.stroke), duration=4.0)
+    time = sample_times(spec.duration, setup.truth.sample_time)
+    gains = np.array(setup.gains, dtype=float)
+    gains[5:9] = identification_observer_gains(setup.params, np.column_stack(spec.reference(time)))
+    result = run_friction_id(setup, gains, spec)
+    inputs = loop_inputs(setup, spec, gains, VARIANT_MODES["proposed"])
+    return setup, inputs, result
+
+
+def _identification_signals(inputs, log, identify):
+    signals = np.zeros(len(inputs.time), dtype=[
+        ("time", float), *((name, float) for name in ("x_p", "p_A", "p_B", "x_d", "dx_d",
+                                                      "ddx_d")), (IDENTIFY_INPUT, bool)])
+    signals["time"] = inputs.time
+    for i, name in enumerate(("x_p", "p_A", "p_B")):
+        signals[name] = log.meas[:, i]
+    for i, name in enumerate(("x_d", "dx_d", "ddx_d")):
+        signals[name] = log.reference[:, i]
+    signals[IDENTIFY_INPUT] = identify
+    return signals
+
+
+@pytest.mark.parametrize("fmi", [3, 2])
+def test_the_controller_fmu_identifies_friction_as_the_simulator_does(
+        fmus, identification_run, fmi):
+    """On the recorded readings of the identification run, the FMU's estimator
+    (the generated friction_id_step behind the same wrapper) gives the run's
+    (nu_hat, F_c0_hat) and valve command bit for bit; with identify_friction
+    false from 3 s on the estimates hold."""
+    setup, inputs, result = identification_run
+    log = result.log
+    n = len(inputs.time)
+    estimator = identifier_gains(setup.params, inputs.reference, IDENTIFICATION_VELOCITY_NOISE)
+    start = {"x_p0": result.spec.start_position,
+             **dict(zip(GAIN_NAMES, map(float, inputs.gains), strict=True)),
+             **{IDENTIFIER_PREFIX + name: float(g)
+                for name, g in zip(IDENTIFIER_GAIN_NAMES, estimator, strict=True)}}
+    stop_at = int(round(3.0 / setup.params.sample_time))
+    identify = np.arange(n) < stop_at
+    run = fmpy.simulate_fmu(
+        str(fmus["controller", fmi, "double"]), start_time=0.0,
+        stop_time=n * setup.params.sample_time,
+        input=_identification_signals(inputs, log, identify), start_values=start,
+        output=["u", "nu_hat", "F_c0_hat", "status"], output_interval=setup.params.sample_time,
+        fmi_type="CoSimulation")
+    for column, name in enumerate(("nu_hat", "F_c0_hat")):
+        assert np.array_equal(_bits(run[name][1:stop_at + 1]),
+                              _bits(result.history[:stop_at, column])), name
+        held = np.asarray(run[name][stop_at + 1:])
+        assert np.all(held == run[name][stop_at]), name
+    assert np.array_equal(_bits(run["u"][1:stop_at + 1]), _bits(log.u[:stop_at]))
+    assert result.history[stop_at - 1, 0] > 0 and result.history[stop_at - 1, 1] > 0
+    assert not np.any(np.asarray(run["status"]) & 0x00FF0000)   # no parameter refused

@@ -17,7 +17,7 @@ from string import Template
 
 from codegen.wrapper import c_literal
 
-from .variables import RETURN_CODE, ModelVariables, Var
+from .variables import IDENTIFY_INPUT, RETURN_CODE, ModelVariables, Var
 
 TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
 #: The generic glue and its interface, per FMI version.
@@ -67,6 +67,89 @@ def render_vars(model: ModelVariables, token: str, sample_time: float, includes,
     return header, source
 
 
+#: Generated units the identification calls besides the wrapper's.
+IDENTIFIER_UNITS = ("hydrosmc_friction_id_step", "hydrosmc_hydraulic_force")
+
+
+def controller_private(identification: bool) -> str:
+    """``fmu_private`` of the controller: its object, and the estimator's memory."""
+    lines = ["typedef struct {", "  hydrosmc_controller ctl;"]
+    if identification:
+        lines += ["  hydrosmc_real id_state[3];  /* x2_hat, nu_hat, F_c0_hat */",
+                  "  int identified;             /* estimates in use: restore nu, F_c0 after */"]
+    return "\n".join([*lines, "} fmu_private;"])
+
+
+def _identifier_hooks(v: dict, groups: dict) -> dict[str, str]:
+    """The three pieces of ``controller.c.in`` that run the friction identification.
+
+    Before the step (while ``identify_friction`` is true): the controller's
+    friction gains are the running estimates clipped at zero (certainty
+    equivalence, as ``sim.friction_id.FrictionIdentifier.gains``). After it:
+    one estimator step from the observer's v_hat and the hydraulic force of
+    the measured pressures (``FrictionIdentifier.update``). Each generated
+    function is called with work arrays on the stack (re-entrant).
+    """
+    if "identifier_gains" not in groups:
+        return {"identifier_functions": "", "identifier_gains": "", "identifier_update": ""}
+    flag = slot(v[IDENTIFY_INPUT])
+    gains = groups["identifier_gains"]
+    state = groups["identifier_state"]
+    call = ("static int call_{name}(const casadi_real **arg, casadi_real **res) {{\n"
+            "  casadi_int iw[FMU_WORK({name}_SZ_IW)];\n"
+            "  casadi_real w[FMU_WORK({name}_SZ_W)];\n"
+            "  return ({name}(arg, res, iw, w, 0) != 0) ? 1 : 0;\n}}\n")
+    functions = "\n".join([
+        "/* work arrays of at least one element (C99 has no empty arrays) */",
+        "#define FMU_WORK(size) (((size) > 0) ? (size) : 1)",
+        *(call.format(name=name) for name in IDENTIFIER_UNITS)])
+    before = "\n".join([
+        f"  if ({flag} != 0) {{",
+        "    hydrosmc_params p;",
+        "    read_params(m, &p);",
+        "    p.nu = (m->priv.id_state[1] > (hydrosmc_real) 0) ? m->priv.id_state[1] : "
+        "(hydrosmc_real) 0;",
+        "    p.F_c0 = (m->priv.id_state[2] > (hydrosmc_real) 0) ? m->priv.id_state[2] : "
+        "(hydrosmc_real) 0;",
+        "    (void) hydrosmc_set_params(&m->priv.ctl, &p);",
+        "    m->params_changed = 0;     /* p holds every other parameter as set */",
+        "    m->priv.identified = 1;",
+        "  } else if (m->priv.identified != 0) {",
+        "    m->params_changed = 1;     /* back to the parameters nu, F_c0 */",
+        "    m->priv.identified = 0;",
+        "  }"])
+    after = "\n".join([
+        f"  if ({flag} != 0) {{",
+        "    casadi_real gains[7];",
+        "    casadi_real force = (casadi_real) 0;",
+        "    casadi_real next[3];",
+        "    const casadi_real *arg[4];",
+        "    casadi_real *res[1];",
+        *(f"    gains[{i}] = (casadi_real) {slot(v[n])};" for i, n in enumerate(gains)),
+        "    arg[0] = &in.p_A;",
+        "    arg[1] = &in.p_B;",
+        "    res[0] = &force;",
+        "    if (call_hydrosmc_hydraulic_force(arg, res) != 0) {",
+        "      (void) snprintf(msg, size, \"hydrosmc_hydraulic_force failed\");",
+        "      return 1;",
+        "    }",
+        "    arg[0] = m->priv.id_state;",
+        "    arg[1] = &out.v_hat;",
+        "    arg[2] = &force;",
+        "    arg[3] = gains;",
+        "    res[0] = next;",
+        "    if (call_hydrosmc_friction_id_step(arg, res) != 0) {",
+        "      (void) snprintf(msg, size, \"hydrosmc_friction_id_step failed\");",
+        "      return 1;",
+        "    }",
+        "    (void) memcpy(m->priv.id_state, next, sizeof next);",
+        "  }",
+        *(f"  {slot(v[n])} = (double) m->priv.id_state[{i}];" for i, n in enumerate(state)
+          if n in v)])
+    return {"identifier_functions": functions, "identifier_gains": before,
+            "identifier_update": after}
+
+
 def controller_hooks(model: ModelVariables) -> str:
     """``fmu_model_controller.c``: hydrosmc_init / set_params / step on the value arrays."""
     v = model.by_name()
@@ -90,7 +173,8 @@ def controller_hooks(model: ModelVariables) -> str:
         x_p0=slot(v["x_p0"]), return_code=slot(v[RETURN_CODE]),
         read_inputs="\n".join(reads), write_outputs="\n".join(writes),
         write_state="\n".join(f"  {slot(v[n])} = (double) m->priv.ctl.state.{n};"
-                              for n in groups["state"]))
+                              for n in groups["state"]),
+        **_identifier_hooks(v, groups))
 
 
 def plant_hooks(model: ModelVariables, symbols: dict[str, str], n_truth: int,

@@ -5,6 +5,9 @@
   units it calls), unchanged, behind the FMI glue. The C must be fresh
   (``cbuild.binding.ensure_fresh``) and generated from the parameter file
   it is exported for (``sim.setup.check_c_matches``).
+  With the friction identification (``friction_id_step`` and
+  ``hydraulic_force`` of the same folder) when the machine has a
+  friction-id experiment.
 * :func:`plant_spec`: ``truth_plant_step``, ``truth_sensors`` and the rest
   state ``sim.plant.equilibrium_state``, emitted as C by ``codegen.emit`` the
   way the C closed loop emits them, compiled with the loop's flags.
@@ -14,6 +17,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 from cbuild.binding import ensure_fresh
 from cbuild.compiler import unit_flags
@@ -22,9 +26,13 @@ from codegen.manifest import relative_path
 from codegen.project import FILE_LIST, default_out_dir
 from codegen.wrapper import struct_layouts
 from design import load_params
+from design.friction_id import IDENTIFICATION_VELOCITY_NOISE
 from design.machine import MachineFolder
 from design.parameters import DEFAULT_PARAMS_FILE
 from sim.c_loop import SIMULATION_FLAGS
+from sim.closed_loop import sample_times
+from sim.experiment_file import PAPER_EXPERIMENTS, identification_of, load_experiments
+from sim.friction_id import identifier_gains
 from sim.plant import (
     DEFAULT_TRUTH_FILE,
     N_TRUTH,
@@ -35,7 +43,13 @@ from sim.plant import (
 )
 from sim.setup import check_c_matches
 
-from .csource import controller_hooks, plant_hooks, plant_private
+from .csource import (
+    IDENTIFIER_UNITS,
+    controller_hooks,
+    controller_private,
+    plant_hooks,
+    plant_private,
+)
 from .package import ModelSpec
 from .variables import controller_variables, plant_variables
 
@@ -53,8 +67,30 @@ def machine_files(machine: str | Path | None, precision: str = "double"):
     return folder.params, folder.truth, folder.generated_c(precision)
 
 
+def identification_start_gains(params, experiments: Path, sample_time: float
+                               ) -> np.ndarray | None:
+    """Estimator gains (7,) designed for the friction-id run of ``experiments``.
+
+    ``sample_time`` [s] samples its reference (the truth plant's, as the run).
+
+    The rule of the simulator's identification run
+    (``sim.friction_id.identifier_gains`` on the sampled reference velocity,
+    ``design.friction_id.IDENTIFICATION_VELOCITY_NOISE``); None if the file
+    has no friction-id experiment.
+    """
+    spec = identification_of(load_experiments(experiments))
+    if spec is None:
+        return None
+    reference = np.column_stack(spec.reference(sample_times(spec.duration, sample_time)))
+    return identifier_gains(params, reference, IDENTIFICATION_VELOCITY_NOISE)
+
+
 def controller_spec(precision: str = "double", machine: str | Path | None = None) -> ModelSpec:
-    """The controller FMU of the bench's (or a machine folder's) generated C."""
+    """The controller FMU of the bench's (or a machine folder's) generated C.
+
+    With the friction identification of :func:`identification_start_gains`
+    when the machine's experiments have a friction-id run.
+    """
     params_path, truth_path, c_dir = machine_files(machine, precision)
     check_c_matches(c_dir, params_path)
     manifest = ensure_fresh(c_dir)
@@ -63,8 +99,13 @@ def controller_spec(precision: str = "double", machine: str | Path | None = None
     params = load_params(params_path)
     truth = load_truth_params(truth_path, design=params)
     outputs = [o["name"] for o in manifest["functions"]["controller_step"]["outputs"]]
-    variables = controller_variables(struct_layouts(outputs), params, truth)
+    experiments = (PAPER_EXPERIMENTS if machine is None
+                   else MachineFolder.open(machine).experiments)
+    estimator_gains = identification_start_gains(params, experiments, truth.sample_time)
+    variables = controller_variables(struct_layouts(outputs), params, truth, estimator_gains)
     names = (c_dir / FILE_LIST).read_text(encoding="utf-8").split()
+    if estimator_gains is not None:
+        names += [f"{unit}{ext}" for unit in IDENTIFIER_UNITS for ext in (".h", ".c")]
     sources = {name: (c_dir / name).read_bytes() for name in names}
     c_file = next(c_dir / n for n in names if n.endswith(".c"))
     return ModelSpec(
@@ -74,8 +115,9 @@ def controller_spec(precision: str = "double", machine: str | Path | None = None
                      f"hydrosmc_step per {params.sample_time!r} s"),
         sample_time=params.sample_time, variables=variables, sources=sources,
         source_flags=unit_flags(c_file, precision), hooks=controller_hooks(variables),
-        private="typedef struct {\n  hydrosmc_controller ctl;\n} fmu_private;",
-        includes=("hydrosmc.h",))
+        private=controller_private(estimator_gains is not None),
+        includes=("hydrosmc.h", *(f"{unit}.h" for unit in IDENTIFIER_UNITS
+                                  if estimator_gains is not None)))
 
 
 def plant_spec(machine: str | Path | None = None) -> ModelSpec:

@@ -14,6 +14,12 @@ One list per FMU renders everything else: ``modelDescription.xml``
   edit here; an unsigned input is the wrapper's cycle counter
   (:data:`CYCLE_COUNTER_KIND`), which the FMU advances by one per sample
   when it sub-steps.
+* controller, friction identification (when the machine's experiments have
+  a friction-id run): the Moreno-Guzman estimator ``friction_id_step`` of the
+  same generated folder, switched on by the input ``identify_friction``; its
+  gains (``design.friction_id.GAIN_NAMES``, prefixed ``id_``) are tunable
+  parameters whose start values are designed for that run
+  (``sim.friction_id.identifier_gains``), its estimates are outputs.
 * plant: ``sim.plant.TRUTH_STATE_NAMES`` / ``TRUTH_STATE_DOCS`` and the
   inputs of ``truth_plant_step`` / ``truth_sensors``.
 """
@@ -25,6 +31,8 @@ from dataclasses import dataclass, field, replace
 from codegen.wrapper import FIELD_DOCS, INIT_DOCS, STEP_INPUTS, StructLayouts
 from design import Params
 from design.controller import VARIANT_MODES, default_gains
+from design.friction_id import GAIN_NAMES as IDENTIFIER_GAIN_NAMES
+from design.friction_id import IDENTIFIER_STATE_NAMES
 from sim.plant import (
     SENSED_STATES,
     TRUTH_STATE_DOCS,
@@ -48,6 +56,16 @@ UNITS = {
 }
 _BRACKET = re.compile(r"^(.*?)\s*\[([^\]]+)\](.*)$")
 RETURN_CODE = "return_code"
+#: Boolean input that runs the friction identification (Sect. 3.2) while true.
+IDENTIFY_INPUT = "identify_friction"
+#: Prefix of the estimator's gain parameters (``id_k1``, ``id_mu1``, ...).
+IDENTIFIER_PREFIX = "id_"
+#: Description of each estimator state; the unit in brackets.
+IDENTIFIER_STATE_DOCS = {
+    "x2_hat": "velocity estimate of the friction estimator [m/s]",
+    "nu_hat": "identified viscous friction coefficient nu, Eq. (21) [N s/m]",
+    "F_c0_hat": "identified Coulomb friction F_c0, Eq. (21) [N]",
+}
 NOISE_PREFIX = "noise_"
 
 
@@ -117,9 +135,40 @@ def _field(name: str, kind: str, causality: str, variability: str, start, **extr
                description, **extra)
 
 
-def controller_variables(layouts: StructLayouts, params: Params, truth: TruthParams
-                         ) -> ModelVariables:
-    """The controller FMU's variables (see the module docstring)."""
+def identification_variables(estimator_gains) -> list[Var]:
+    """The friction identification's input, gain parameters, outputs and state.
+
+    ``estimator_gains`` (7,) are the start values of the gains, in the order
+    of ``design.friction_id.GAIN_NAMES``.
+    """
+    gains = dict(zip(IDENTIFIER_GAIN_NAMES, map(float, estimator_gains), strict=True))
+    variables = [Var(IDENTIFY_INPUT, "Boolean", "input", "discrete", False, None,
+                     "true: identify nu and F_c0 on-line (unloaded piston, identification "
+                     "motion) and compensate friction with the running estimates; false: "
+                     "hold the estimates, compensate with the parameters nu and F_c0")]
+    for name in IDENTIFIER_GAIN_NAMES:
+        variables.append(Var(IDENTIFIER_PREFIX + name, "Float64", "parameter", "tunable",
+                             gains[name], None,
+                             f"friction estimator gain {name} (design.friction_id; start: "
+                             "designed for the machine's friction-id experiment)",
+                             initial="exact"))
+    for name in IDENTIFIER_STATE_NAMES[1:]:
+        description, unit = split_unit(IDENTIFIER_STATE_DOCS[name])
+        variables.append(Var(name, "Float64", "output", "discrete", 0.0, unit, description,
+                             initial="exact"))
+    description, unit = split_unit(IDENTIFIER_STATE_DOCS[IDENTIFIER_STATE_NAMES[0]])
+    variables.append(Var(IDENTIFIER_STATE_NAMES[0], "Float64", "local", "discrete", 0.0, unit,
+                         description, initial="exact"))
+    return variables
+
+
+def controller_variables(layouts: StructLayouts, params: Params, truth: TruthParams,
+                         estimator_gains=None) -> ModelVariables:
+    """The controller FMU's variables (see the module docstring).
+
+    ``estimator_gains`` (7,) adds the friction identification
+    (:func:`identification_variables`); None leaves it out.
+    """
     flags = [n for _, (source, names) in STEP_INPUTS.items() if source == "flags" for n in names]
     modes = dict(zip(flags, VARIANT_MODES["proposed"], strict=True))
     rest = equilibrium_state(truth, params.stroke / 2)
@@ -154,6 +203,10 @@ def controller_variables(layouts: StructLayouts, params: Params, truth: TruthPar
         variables.append(_field(name, "Float64", "local", "discrete", 0.0, initial="exact"))
     groups = {section: tuple(n for n, _ in getattr(layouts, section))
               for section in ("input", "params", "output", "state")}
+    if estimator_gains is not None:
+        variables += identification_variables(estimator_gains)
+        groups["identifier_gains"] = tuple(IDENTIFIER_PREFIX + n for n in IDENTIFIER_GAIN_NAMES)
+        groups["identifier_state"] = IDENTIFIER_STATE_NAMES
     return ModelVariables(numbered(variables), groups)
 
 
