@@ -221,8 +221,9 @@ def state_bounds(limits: SafetyLimits) -> dict[str, tuple[float, float]]:
 
 
 #: Run-time parameter rules: name -> (lowest allowed, inclusive?). Every value
-#: must also be finite and at most PARAMETER_LIMIT.
-PARAMETER_RULES = {"k0": (0.0, False), "kp": (0.0, False), "kv": (0.0, False),
+#: must also be finite and at most PARAMETER_LIMIT. kv may be 0: rule (R3) of
+#: design/gain_rules.py gives it when the valve is near the oil column.
+PARAMETER_RULES = {"k0": (0.0, False), "kp": (0.0, False), "kv": (0.0, True),
                    "nu": (0.0, True), "F_c0": (0.0, True), "mu0": (0.0, False),
                    "mu1": (0.0, False), "mu2": (0.0, False), "mu3": (0.0, False)}
 

@@ -37,7 +37,16 @@ mechanism and the plots).
 
 (R3) Velocity gain: rule (19) with omega_0 = k_0, ``k_v = 2 m k_0`` (a small
      term: K_h already damps the error; a large k_v would bring the noisy
-     v_hat back into a high-gain path).
+     v_hat back into a high-gain path) when the valve is clearly slower than
+     the oil column, phi_h <= -120 deg (c_a >= VELOCITY_FEEDBACK_MIN_FACTOR of
+     (R4)); else ``k_v = 0``. With the valve near the oil column (phi_h
+     between -90 and -120 deg) the k_0 k_v v_hat term reaches the oil column
+     with a phase that removes the damping (R4) adds: the sampled loop
+     (design.analysis.sampled_loop) of the mobile boom example, 30 Hz valve
+     on a 32-71 Hz oil column, phi_h = -101 deg, has its oil column at
+     zeta -0.055 at mid-stroke with 2 m k_0 and is stable without it, and on
+     its frictionless truth plant the move saturates 47 % of the time
+     against 0 % (docs/gain-design.md has the numbers).
 
 (R4) Oil-column damping. At omega_h the observer's acceleration estimate
      follows F_L / m, so the force feedback there is ``-(1 - c_a) k_0``; it
@@ -88,6 +97,9 @@ from .valve import (
 #: (R2)) treats the oil column as fast against the force loop; a factor 4 keeps
 #: it so. Not active on the paper's bench (1/(2T) = 152 1/s < 725/4).
 OIL_COLUMN_SEPARATION = 4.0
+#: (R3) c_a = 1 - cos phi_h from which on the velocity gain 2 m k_0 is kept:
+#: phi_h <= -120 deg, the valve clearly slower than the oil column.
+VELOCITY_FEEDBACK_MIN_FACTOR = 1.0 - math.cos(math.radians(-120.0))
 #: (R5) Noise amplitude over RMS for the observer's accuracy law (Gaussian: 3 sigma).
 NOISE_PEAK_FACTOR = 3.0
 
@@ -141,13 +153,16 @@ def valve_aware_design(params: Params) -> ValveAwareDesign:
     force_gain = min(1.0 / (2.0 * lag), omega_min / OIL_COLUMN_SEPARATION)      # (R1)
     loop_gain = force_gain                   # (R2): K_v = k_0 k_p / K_h with k_p = K_h
     phase = valve_phase(params, omega_ref)
+    acceleration_factor = 1.0 - math.cos(phase)                                 # (R4)
+    velocity_gain = (2.0 * params.moving_mass * force_gain                       # (R3)
+                     if acceleration_factor >= VELOCITY_FEEDBACK_MIN_FACTOR else 0.0)
     return ValveAwareDesign(
         lag=lag, reference_position=x_ref, stiffness_reference=stiffness_ref,
         oil_column_min=omega_min, oil_column_min_position=float(x_min),
         oil_column_reference=omega_ref, force_gain=force_gain,
         position_loop_gain=loop_gain, position_gain=stiffness_ref,               # (R2)
-        velocity_gain=2.0 * params.moving_mass * force_gain,                   # (R3)
-        valve_phase_reference=phase, acceleration_factor=1.0 - math.cos(phase),  # (R4)
+        velocity_gain=velocity_gain,                                           # (R3)
+        valve_phase_reference=phase, acceleration_factor=acceleration_factor,    # (R4)
         load_lipschitz=load_lipschitz_bound(params),
         noise_lipschitz=noise_limited_lipschitz(params))                        # (R5)
 

@@ -7,6 +7,8 @@
     DIR/truth_plant.toml   truth plant of the simulator (schema of sim/plant/truth_plant.toml)
     DIR/experiments.toml   the machine's experiments (sim.experiment_file)
     DIR/README.md          derived numbers: forces, speeds, natural frequencies, limits
+    DIR/design.toml        designed gains and the loop's verdict (hydrosmc design)
+    DIR/design.md          the gain design's report (hydrosmc design)
 
 and later commands add ``DIR/generated_c/{double,float}`` (``hydrosmc codegen
 --machine DIR``) and ``DIR/out/`` (``hydrosmc sim/demo --machine DIR``).
@@ -34,8 +36,12 @@ PARAMS_NAME = "params.toml"
 TRUTH_NAME = "truth_plant.toml"
 EXPERIMENTS_NAME = "experiments.toml"
 README_NAME = "README.md"
-#: The files ``hydrosmc machine new`` writes and may replace with ``--force``.
-OWNED_FILES = (DATASHEET_NAME, PARAMS_NAME, TRUTH_NAME, EXPERIMENTS_NAME, README_NAME)
+DESIGN_NAME = "design.toml"
+DESIGN_REPORT_NAME = "design.md"
+#: The files ``hydrosmc machine new`` writes and may replace with ``--force``
+#: (``hydrosmc design`` the last two).
+OWNED_FILES = (DATASHEET_NAME, PARAMS_NAME, TRUTH_NAME, EXPERIMENTS_NAME, README_NAME,
+               DESIGN_NAME, DESIGN_REPORT_NAME)
 GENERATED_C_NAME = "generated_c"
 OUT_NAME = "out"
 #: Environment variable that points the derivation notebooks at a machine folder.
@@ -86,6 +92,10 @@ class MachineFolder:
     @property
     def readme(self) -> Path:
         return self.root / README_NAME
+
+    @property
+    def design(self) -> Path:
+        return self.root / DESIGN_NAME
 
     @property
     def out(self) -> Path:

@@ -28,6 +28,8 @@ LOG = logging.getLogger(__name__)
 # name -> (module, one-line help)
 COMMANDS = {
     "machine": ("hydrosmc.commands.machine", "a machine folder from a datasheet"),
+    "design": ("hydrosmc.commands.design",
+               "design a machine's gains and analyse its sampled loop"),
     "codegen": ("hydrosmc.commands.codegen",
                 "generate the PLC-style C controller into generated_c/"),
     "sim": ("hydrosmc.commands.sim", "simulate an experiment on the truth plant"),

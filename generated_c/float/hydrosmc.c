@@ -147,7 +147,7 @@ uint32_t hydrosmc_params_problems(const hydrosmc_params *params) {
     if (hydrosmc_param_bad(params->kp, 0) != 0) {
       problems |= 0x2u;
     }
-    if (hydrosmc_param_bad(params->kv, 0) != 0) {
+    if (hydrosmc_param_bad(params->kv, 1) != 0) {
       problems |= 0x4u;
     }
     if (hydrosmc_param_bad(params->nu, 1) != 0) {

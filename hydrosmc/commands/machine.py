@@ -4,7 +4,8 @@ Reads and checks the datasheet (:mod:`design.datasheet`,
 :mod:`design.plausibility`: one line per problem, errors refuse with exit
 status 1), converts it (:mod:`design.machine_params`, :mod:`sim.machine`),
 writes ``DIR/{datasheet,params,truth_plant,experiments}.toml`` and
-``DIR/README.md`` (:mod:`reports.machine_readme`). An existing non-empty
+``DIR/README.md`` (:mod:`reports.machine_readme`), and designs the gains
+(``hydrosmc design``: ``DIR/design.toml``, ``DIR/design.md``). An existing non-empty
 ``DIR`` is refused unless ``--force``, which replaces only those files.
 """
 from __future__ import annotations
@@ -26,6 +27,7 @@ from design.machine import (
     write_owned_files,
 )
 from design.machine_params import design_file_text
+from hydrosmc.commands.design import design_files
 from design.parameters import ParameterError, params_from_dict
 from design.plausibility import require_plausible
 from reports.machine_readme import render_machine_readme
@@ -76,7 +78,9 @@ def machine_files(datasheet: Path, folder: Path) -> tuple[dict[str, str], list[s
         path.write_text(experiments_text, encoding="utf-8")
         check_experiments_file(path, params)
         experiments = load_experiments(path)
+    design, report = design_files(params_text, str(folder / PARAMS_NAME), ds.name)
     files = {
+        **design,
         DATASHEET_NAME: datasheet.read_text(encoding="utf-8"),
         PARAMS_NAME: params_text,
         TRUTH_NAME: truth_file_text(ds, params, _header("Truth plant", datasheet, ds.name)),
@@ -84,6 +88,10 @@ def machine_files(datasheet: Path, folder: Path) -> tuple[dict[str, str], list[s
         README_NAME: render_machine_readme(ds.name, params, ds["valve.bandwidth_hz"],
                                            str(datasheet), experiments, warnings, str(folder)),
     }
+    warnings += [line[len("problem: "):] for line in report if line.startswith("problem: ")]
+    for line in report:
+        if not line.startswith("problem: "):
+            LOG.info("design: %s", line)
     return files, warnings
 
 
