@@ -20,6 +20,7 @@ import numpy as np
 
 from design import load_params
 
+from .experiment_file import load_experiments
 from .experiments import Setup, make_setup, run_load_experiment
 from .metrics import all_finite, run_metrics
 from .plant import load_truth_params
@@ -68,43 +69,77 @@ def standstill_peak_to_peak(log, window) -> float:
     return float(np.ptp(log.tracking_error[inside]))
 
 
-def robustness_metrics(log, case: Case, evaluation_start: float) -> dict:
-    """:func:`sim.metrics.run_metrics`, the standstill peak-to-peak and whether all is finite."""
+def rest_window(spec, step: float = 1e-3) -> tuple[float, float]:
+    """Where ``spec``'s reference is at rest (s, s): the last fifth of its longest rest.
+
+    The last fifth, as the paper's (0.8, 1.0) s before experiment 2's motion:
+    away from the start's transient and from the end of a move.
+    """
+    t = np.arange(0.0, spec.duration, step)
+    _, dx, ddx = (np.asarray(a, dtype=float) for a in spec.reference(t))
+    rest = (np.abs(dx) == 0.0) & (np.abs(ddx) == 0.0)
+    best, start = (0.0, 0.0), None
+    for i, at_rest in enumerate(np.append(rest, False)):
+        if at_rest and start is None:
+            start = i
+        elif not at_rest and start is not None:
+            if (i - start) > (best[1] - best[0]) / step:
+                best = (t[start], t[i - 1])
+            start = None
+    return best[1] - 0.2 * (best[1] - best[0]), best[1]
+
+
+def robustness_metrics(log, case: Case, evaluation_start: float, window=None) -> dict:
+    """:func:`sim.metrics.run_metrics`, the standstill peak-to-peak and whether all is finite.
+
+    ``window`` (s, s): where the reference is at rest (default: the paper experiment's).
+    """
     metrics = run_metrics(log, evaluation_start)
-    metrics["standstill_pp_m"] = standstill_peak_to_peak(log, STANDSTILL[case.experiment])
+    window = STANDSTILL[case.experiment] if window is None else window
+    metrics["standstill_pp_m"] = standstill_peak_to_peak(log, window)
     metrics["finite"] = all_finite(log)
     return metrics
 
 
 def friction_grid(case_list, variants=("proposed",), truth=None, c_source="double",
-                  setups: dict | None = None) -> dict:
+                  setups: dict | None = None, machine=None) -> dict:
     """Run every case of ``case_list`` in each variant; ``{(case, variant): metrics}``.
 
     One truth plant (and C loop) per friction factor, built from ``truth``
     (default: the shipped truth file) with ``friction_factor`` replaced;
     ``setups`` may hold them from an earlier call (factor -> Setup) and is
     filled in. Logs are not kept (``friction_grid_logs`` keeps them).
+    ``machine`` (a design.machine.MachineFolder): its truth plant, C and
+    experiments (by the cases' names) instead of the paper's bench.
     """
-    results, _ = friction_grid_logs(case_list, variants, truth, c_source, setups, keep=False)
+    results, _ = friction_grid_logs(case_list, variants, truth, c_source, setups, keep=False,
+                                    machine=machine)
     return results
 
 
 def friction_grid_logs(case_list, variants=("proposed",), truth=None, c_source="double",
-                       setups: dict | None = None, keep: bool = True):
+                       setups: dict | None = None, keep: bool = True, machine=None):
     """:func:`friction_grid` and, if ``keep``, the logs ``{(case, variant): LoopLog}``."""
     setups = {} if setups is None else setups
-    truth = load_truth_params(design=load_params()) if truth is None else truth
+    specs = load_experiments(machine.experiments) if machine is not None else None
+    if truth is None:
+        truth = (make_setup("c", machine=machine).truth if machine is not None
+                 else load_truth_params(design=load_params()))
     results, logs = {}, {}
     for case in case_list:
         setup = setups.get(case.friction_factor)
         if setup is None:
-            setup = make_setup("c", truth=truth.with_overrides(
-                friction_factor=case.friction_factor), c_source=c_source)
+            overridden = truth.with_overrides(friction_factor=case.friction_factor)
+            setup = (make_setup("c", machine=machine, truth=overridden) if machine is not None
+                     else make_setup("c", truth=overridden, c_source=c_source))
             setups[case.friction_factor] = setup
-        result = run_load_experiment(setup, case.experiment,
+        spec = specs[case.experiment] if specs is not None else case.experiment
+        window = rest_window(specs[case.experiment]) if specs is not None else None
+        result = run_load_experiment(setup, spec,
                                      friction=compensation_values(setup, case), variants=variants)
         for variant in variants:
-            metrics = robustness_metrics(result.logs[variant], case, result.spec.evaluation_start)
+            metrics = robustness_metrics(result.logs[variant], case, result.spec.evaluation_start,
+                                         window)
             results[case, variant] = metrics
             if keep:
                 logs[case, variant] = result.logs[variant]
