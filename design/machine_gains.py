@@ -1,14 +1,13 @@
-"""Controller gains for a machine: the ONE function a machine folder takes them from.
+"""Gains of the paper's law (the reference variant) on a machine: the paper's cascade rule.
 
-PROVISIONAL. These are the issue's first-order rules, to give every machine
-folder (``hydrosmc machine new``) a consistent set of gains now. The gain
-design proper is issue 17's valve-aware rules (``design.gain_rules.
-valve_aware_design(params)`` on its branch, from the parameter file's valve
-and noise keys) and the analysis of ``hydrosmc design``: when it lands, the
-body of :func:`design_gains` becomes a call of it. The result's attribute
-names (``force_gain``, ``position_gain``, ``velocity_gain``, ``lipschitz``)
-are those of its ``ValveAwareDesign``, so no caller changes. Nothing else
-computes a machine's gains.
+A machine folder's ``[controller]`` keys (``hydrosmc machine new``) hold
+these: the gains the paper's structure would get on the machine by its own
+cascade rules, so the ``paper`` variants (``controller_step_paper``) can be
+compared on any machine. They are not the designed gains: those are the
+default law's, design/gain_rules.py, analysed by ``hydrosmc design``
+(design/analysis/gain_design.py, docs/gain-design.md). The result's
+attribute names (``force_gain``, ``position_gain``, ``velocity_gain``,
+``lipschitz``) are those of design.gain_rules.ValveAwareDesign.
 
 Rules (the paper's cascade (14)-(19) on the design model, SI):
 
@@ -26,10 +25,10 @@ Rules (the paper's cascade (14)-(19) on the design model, SI):
 * observer, L of (37): the load's bandwidth and amplitude,
   :func:`design.hosm_observer.load_lipschitz_bound`.
 
-What these rules do not see (and why they are provisional): the valve's lag
-inside the linearizing law, whose residual acts as an apparent mass
-``K_h T / k_0`` far above m_k on a stiff oil column, and the sensor noise in
-L. Issue 17 derives the inner loop with them.
+What these rules do not see, and why the paper's law with them tracks a
+machine's move only to 5-20 % (docs/your-machine.md): the valve's lag inside
+the linearizing law, whose residual acts as an apparent mass ``K_h T / k_0``
+far above m_k on a stiff oil column, and the sensor noise in L.
 """
 from __future__ import annotations
 
@@ -78,7 +77,7 @@ class DesignedGains:
 
 
 def design_gains(params: Params, valve_natural_frequency: float | None = None) -> DesignedGains:
-    """k_0, k_p, k_v and L for ``params`` by the rules of the module docstring (provisional).
+    """k_0, k_p, k_v and L of the paper's law for ``params`` (rules of the module docstring).
 
     Parameters
     ----------

@@ -397,7 +397,7 @@ peak_speed = np.abs(reference[:, 1]).max()
 preset_error = np.abs(preset_states[:-1, 0] - reference[:, 0]).max()
 display(Markdown(f"paper's preset: largest position error {preset_error * 1e3:.3g} mm "
                  "(the design model has no end stops)"))
-if PAPER:   # the paper's numbers; a machine's depend on its (provisional) gains
+if PAPER:   # the paper's numbers; a machine's depend on its designed gains
     # with Coulomb switching: load within a few percent of its ~340 N peak, position within 3 mm
     assert metrics["identified friction (21)"][1] < 0.05 * load.max()
     assert metrics["identified friction (21)"][2] < 3e-3

@@ -132,8 +132,8 @@ def _machine_lines(setup) -> list[str]:
     """What the report of a machine says first: which machine, files, C and gains."""
     gains = gains_record(setup.gains)
     return [f"Machine `{setup.machine}` (`{setup.machine_folder.root}`): parameters "
-            f"`{setup.params_path}`, C `{setup.c_dir}`. Gains (provisional rules, "
-            f"`design.machine_gains`): k_0 = {gains['k0']:.4g} 1/s, k_p = {gains['kp']:.4g} N/m, "
+            f"`{setup.params_path}`, C `{setup.c_dir}`. Designed gains (default law, "
+            f"`hydrosmc design`, the machine's `design.md`): k_0 = {gains['k0']:.4g} 1/s, k_p = {gains['kp']:.4g} N/m, "
             f"k_v = {gains['kv']:.4g} N s/m, L = {gains['L']:.4g} m/s^4.", ""]
 
 

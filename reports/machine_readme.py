@@ -1,14 +1,17 @@
 """``DIR/README.md`` of a machine folder: the machine's derived numbers, in a person's units.
 
 Everything shown is computed from the machine's design parameters
-(:mod:`design.derived`, :mod:`design.machine_gains`) and its experiments file;
+(:mod:`design.derived`, :mod:`design.gain_rules`, :mod:`design.machine_gains`) and
+its experiments file;
 the text only converts units (mm, bar, Hz, kN) for reading.
 """
 from __future__ import annotations
 
 import math
 
+from design.analysis.gain_design import limiting_factor
 from design.derived import machine_numbers
+from design.gain_rules import valve_aware_design
 from design.machine_gains import design_gains
 from design.parameters import Params
 
@@ -18,13 +21,11 @@ HZ = 1.0 / (2.0 * math.pi)
 def loop_limits(params: Params, valve_hz: float) -> list[str]:
     """Sentences on what limits the loop: valve, oil column or sampling."""
     n = machine_numbers(params)
-    gains = design_gains(params, valve_natural_frequency=valve_hz / HZ)
+    k0 = valve_aware_design(params).force_gain
     nyquist_hz = n.nyquist * HZ
     oil_low, oil_high = n.natural_frequency_min * HZ, n.natural_frequency_max * HZ
-    lines = [f"The force loop's bandwidth k_0 = {gains.force_gain:.4g} 1/s "
-             f"({gains.force_gain * HZ:.3g} Hz) is set by the "
-             + ("valve (k_0 = omega_v / 4)" if gains.limited_by == "valve"
-                else "sampling (k_0 = pi / (10 tau))") + "."]
+    lines = [f"The force loop's bandwidth k_0 = {k0:.4g} 1/s ({k0 * HZ:.3g} Hz) is set by "
+             f"{limiting_factor(params)} (rule (R1) of design/gain_rules.py)."]
     if valve_hz < oil_low:
         lines.append(f"The valve ({valve_hz:g} Hz) is slower than the oil column "
                      f"({oil_low:.4g} .. {oil_high:.4g} Hz): the valve's lag, not the oil's "
@@ -60,10 +61,11 @@ def render_machine_readme(name: str, params: Params, valve_hz: float, datasheet:
     """
     n = machine_numbers(params)
     gains = design_gains(params, valve_natural_frequency=valve_hz / HZ)
+    d = valve_aware_design(params)
     lines = [f"# Machine {name}", "",
              f"Written by `hydrosmc machine new` from `{datasheet}`. The files of this folder "
              "that `machine new` owns (`datasheet.toml`, `params.toml`, `truth_plant.toml`, "
-             "`experiments.toml`, this README) are rewritten by `machine new --force`; "
+             "`experiments.toml`, this README, `design.toml`, `design.md`) are rewritten by `machine new --force`; "
              "`generated_c/` and `out/` by the commands below.", "",
              "## Derived numbers", "",
              "| quantity | value |", "|---|---:|",
@@ -81,11 +83,16 @@ def render_machine_readme(name: str, params: Params, valve_hz: float, datasheet:
              f"| swept volume A_k stroke | {n.swept_volume_a * 1e6:.4g} ml |",
              f"| flow coefficient c_v | {params.flow_coefficient:.4g} m^4/(s sqrt(N)) |", "",
              "## What limits the loop", "", *loop_limits(params, valve_hz), "",
-             "## Gains (provisional rules, `design.machine_gains`)", "",
-             f"k_0 = {gains.force_gain:.4g} 1/s, k_p = {gains.position_gain:.4g} N/m, "
-             f"k_v = {gains.velocity_gain:.4g} N s/m, observer L = {gains.lipschitz:.4g} m/s^4. "
-             "These are first-order rules on the design model (no valve lag inside the law, no "
-             "sensor noise in L); the gain design of `hydrosmc design` replaces them.", "",
+             "## Gains (`hydrosmc design`, `design.md`)", "",
+             f"Designed (default law, design/gain_rules.py): k_0 = {d.force_gain:.4g} 1/s, "
+             f"k_p = {d.position_gain:.4g} N/m at mid-stroke (scheduled with the oil column's "
+             f"stiffness), k_v = {d.velocity_gain:.4g} N s/m, observer L = {d.lipschitz:.4g} "
+             "m/s^4. `design.md` has the analysis of the sampled loop they give (damping, "
+             "margins, noise over the stroke); `hydrosmc codegen` refuses them if it is weak.",
+             "",
+             "The paper's law (the `paper` variants, the reference) runs the paper's cascade "
+             f"rule on this machine (design/machine_gains.py): k_0 = {gains.force_gain:.4g} 1/s, "
+             f"k_p = {gains.position_gain:.4g} N/m, k_v = {gains.velocity_gain:.4g} N s/m.", "",
              "## Experiments (`experiments.toml`)", ""]
     for spec in experiments.values():
         lines += [f"* `{spec.name}`: {spec.description}"]
