@@ -9,6 +9,7 @@
     DIR/README.md          derived numbers: forces, speeds, natural frequencies, limits
     DIR/design.toml        designed gains and the loop's verdict (hydrosmc design)
     DIR/design.md          the gain design's report (hydrosmc design)
+    DIR/design.png         its modes: damping against frequency (hydrosmc design)
 
 and later commands add ``DIR/generated_c/{double,float}`` (``hydrosmc codegen
 --machine DIR``) and ``DIR/out/`` (``hydrosmc sim/demo --machine DIR``).
@@ -38,10 +39,11 @@ EXPERIMENTS_NAME = "experiments.toml"
 README_NAME = "README.md"
 DESIGN_NAME = "design.toml"
 DESIGN_REPORT_NAME = "design.md"
+DESIGN_PLOT_NAME = "design.png"
 #: The files ``hydrosmc machine new`` writes and may replace with ``--force``
-#: (``hydrosmc design`` the last two).
+#: (``hydrosmc design`` the last three).
 OWNED_FILES = (DATASHEET_NAME, PARAMS_NAME, TRUTH_NAME, EXPERIMENTS_NAME, README_NAME,
-               DESIGN_NAME, DESIGN_REPORT_NAME)
+               DESIGN_NAME, DESIGN_REPORT_NAME, DESIGN_PLOT_NAME)
 GENERATED_C_NAME = "generated_c"
 OUT_NAME = "out"
 #: Environment variable that points the derivation notebooks at a machine folder.
@@ -149,8 +151,9 @@ def _write_atomically(path: Path, content: bytes) -> None:
             temporary.unlink()
 
 
-def write_owned_files(root: str | Path, files: Mapping[str, str], force: bool = False) -> Path:
-    """Write ``files`` (names of :data:`OWNED_FILES` -> text) into the machine folder ``root``.
+def write_owned_files(root: str | Path, files: Mapping[str, str | bytes],
+                      force: bool = False) -> Path:
+    """Write ``files`` (names of :data:`OWNED_FILES` -> text or bytes) into the folder ``root``.
 
     A missing folder is created; an empty one is used. A non-empty folder is
     refused unless ``force``, and even then only the owned files are replaced
@@ -176,6 +179,8 @@ def write_owned_files(root: str | Path, files: Mapping[str, str], force: bool = 
         raise MachineError(f"{root}: cannot create it ({exc.strerror})") from exc
     for name in OWNED_FILES:
         if name in files:
-            _write_atomically(root / name, files[name].encode("utf-8"))
+            content = files[name]
+            _write_atomically(root / name,
+                              content if isinstance(content, bytes) else content.encode("utf-8"))
     LOG.info("wrote %s into %s", ", ".join(n for n in OWNED_FILES if n in files), root)
     return root

@@ -71,6 +71,7 @@ class PointResult:
     modulus_margin: float      #: min |1 + L|
     u_rms: float               #: predicted noise on u [-]
     velocity_error_rms: float  #: predicted noise on v_hat - v [m/s]
+    modes: tuple = ()          #: (frequency [Hz], damping [-]) of every mode above 1 Hz
 
     @property
     def label(self) -> str:
@@ -133,7 +134,8 @@ def _point_result(params: Params, r, x_p: float, direction: int, friction: str,
                        least_damping=least.damping, least_frequency_hz=least.frequency_hz,
                        gain_margin=r.gain_margin, phase_margin_deg=r.phase_margin_deg,
                        modulus_margin=r.modulus_margin, u_rms=r.u_rms,
-                       velocity_error_rms=r.velocity_error_rms)
+                       velocity_error_rms=r.velocity_error_rms,
+                       modes=tuple((m.frequency_hz, m.damping) for m in fast))
 
 
 def design_gains(params: Params, gains=None) -> GainDesign:
@@ -286,4 +288,5 @@ def design_markdown(design: GainDesign, name: str) -> str:
     lines += ["```", "", "Every analysed operating point (at rest under "
               f"{LOAD:g} N; sampled loop with hold, valve lag, observer and sensor noise):", ""]
     lines += point_table(design)
+    lines += ["", "![modes of the designed loop](design.png)"]
     return "\n".join(lines) + "\n"

@@ -6,7 +6,7 @@ sampled loop with the hold, the valve's lag, the observer and the sensor
 noise, over the stroke, both flow directions, with and without friction).
 Writes ``DIR/design.toml`` (gains and verdict, bound to the parameter file's
 sha256: ``hydrosmc codegen --machine DIR`` reads the verdict) and
-``DIR/design.md`` (the report), prints the report, and warns with one line
+``DIR/design.md`` (the report) and ``DIR/design.png`` (its modes), prints the report, and warns with one line
 per problem when the loop is weak (docs/gain-design.md).
 """
 from __future__ import annotations
@@ -23,9 +23,16 @@ from design.analysis.gain_design import (
     report_lines,
     weak_gain_problems,
 )
-from design.machine import DESIGN_NAME, DESIGN_REPORT_NAME, MachineError, MachineFolder
-from design.machine import write_owned_files
+from design.machine import (
+    DESIGN_NAME,
+    DESIGN_PLOT_NAME,
+    DESIGN_REPORT_NAME,
+    MachineError,
+    MachineFolder,
+    write_owned_files,
+)
 from design.parameters import ParameterError, params_from_dict
+from reports.design_plot import design_plot_png
 
 LOG = logging.getLogger(__name__)
 
@@ -35,13 +42,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("machine", type=Path, metavar="DIR", help="machine folder")
 
 
-def design_files(params_text: str, source: str, name: str) -> tuple[dict[str, str], list[str]]:
-    """({design.toml, design.md} -> text, report lines) for a parameter file's text."""
+def design_files(params_text: str, source: str,
+                 name: str) -> tuple[dict[str, str | bytes], list[str]]:
+    """({design.toml, design.md, design.png} -> content, report lines) for a parameter file."""
     import tomllib
     params = params_from_dict(tomllib.loads(params_text), source=source)
     design = design_gains(params)
-    files = {DESIGN_NAME: design_toml(design, params_digest(params_text)),
-             DESIGN_REPORT_NAME: design_markdown(design, name)}
+    files: dict[str, str | bytes] = {
+        DESIGN_NAME: design_toml(design, params_digest(params_text)),
+        DESIGN_REPORT_NAME: design_markdown(design, name),
+        DESIGN_PLOT_NAME: design_plot_png(design, name)}
     return files, report_lines(design) + [f"problem: {p}" for p in weak_gain_problems(design)]
 
 
@@ -57,5 +67,6 @@ def run(args: argparse.Namespace) -> int:
         return 1
     for line in lines:
         (LOG.warning if line.startswith("problem:") else LOG.info)("%s", line)
-    LOG.info("wrote %s and %s into %s", DESIGN_NAME, DESIGN_REPORT_NAME, machine.root)
+    LOG.info("wrote %s, %s and %s into %s", DESIGN_NAME, DESIGN_REPORT_NAME, DESIGN_PLOT_NAME,
+             machine.root)
     return 0
