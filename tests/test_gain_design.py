@@ -94,3 +94,22 @@ def test_velocity_gain_rule_drops_kv_for_a_valve_near_the_oil_column(params):
     slow_column = dataclasses.replace(params, valve_natural_frequency=2 * math.pi * 150.0)
     near = valve_aware_design(slow_column)
     assert near.acceleration_factor < 1.5 and near.velocity_gain == 0.0
+
+
+GAIN_PAGE = (ROOT / "docs" / "gain-design.md").read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("folder", ["paper_bench", "servo_press", "mobile_boom",
+                                    "excavator_boom"])
+def test_gain_page_rows_are_the_designed_gains(folder):
+    """docs/gain-design.md's example table: k0, kp, kv, L are what the datasheet gives."""
+    from design.datasheet import read_datasheet
+    from design.machine_params import params_from_datasheet
+    ds = read_datasheet(ROOT / "examples" / folder / "datasheet.toml")
+    d = valve_aware_design(params_from_datasheet(ds))
+    row = next(line for line in GAIN_PAGE.splitlines() if line.startswith(f"| {ds.name} | "))
+    cells = [c.strip() for c in row.split("|")[2:6]]
+    # the table shows 3-4 significant digits: 0.5 % covers the rounding
+    for shown, value in zip(cells, (d.force_gain, d.position_gain, d.velocity_gain,
+                                    d.lipschitz), strict=True):
+        assert float(shown) == pytest.approx(value, rel=5e-3, abs=1e-12), (folder, shown)

@@ -52,6 +52,8 @@ LOAD = 200.0
 MIN_DAMPING = 0.5
 #: Dominant modes: natural frequency <= DOMINANT_BAND k_0 [rad/s].
 DOMINANT_BAND = 2.0
+#: Below this least damping (of any mode) the report notes a barely damped oil column.
+THIN_DAMPING = 0.05
 
 
 @dataclass(frozen=True)
@@ -228,6 +230,10 @@ def report_lines(design: GainDesign) -> list[str]:
         f"{max(p.velocity_error_rms for p in design.points if p.stable) * 1e3:.2f} mm/s"
         if any(p.stable for p in design.points) else "predicted noise: none (unstable)",
     ]
+    if least.stable and least.least_damping < THIN_DAMPING:
+        lines.append(f"note: the mode at {least.least_frequency_hz:.1f} Hz (the oil column) is "
+                     f"barely damped, zeta {least.least_damping:+.3f}: control adds little "
+                     "damping there, the seals' friction the rest (docs/cascade.md)")
     problems = weak_gain_problems(design)
     lines.append("verdict: " + ("well damped" if not problems else "WEAK: " + "; ".join(problems)))
     return lines

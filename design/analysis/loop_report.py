@@ -64,7 +64,8 @@ def gain_lines(params: Params) -> list[str]:
         f"  (R1) k0 = min(1/(2T), omega_h,min/4) = {d.force_gain:.2f} 1/s",
         f"  (R2) kp = K_h(x_ref) = {d.position_gain:.4g} N/m (scheduled with K_h(x)), "
         f"K_v = {d.position_loop_gain:.2f} 1/s",
-        f"  (R3) kv = 2 m_k k0 = {d.velocity_gain:.2f} N s/m",
+        f"  (R3) kv = {'2 m_k k0' if d.velocity_gain > 0 else '0 (phi_h above -120 deg)'} = "
+        f"{d.velocity_gain:.2f} N s/m",
         f"  (R4) phi_h = {math.degrees(d.valve_phase_reference):.1f} deg at omega_h(x_ref): "
         f"c_a = 1 - cos phi_h = {d.acceleration_factor:.4f}",
         f"  (R5) L = min({d.load_lipschitz:.4g} load bound, {d.noise_lipschitz:.4g} noise "
