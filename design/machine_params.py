@@ -103,7 +103,8 @@ def _candidates(ds: Datasheet, gains: tuple[float, float, float]) -> dict:
             "no load cell on the machine: the datasheet's [load] max_force_n in kg (not used "
             "by the design)"),
         "sampling.sample_time": (ds.si("control.sample_time_ms"), "tau [s]"),
-        "controller.force_gain": (k0, "k_0 [1/s] of the paper's law (reference variant), design.machine_gains"),
+        "controller.force_gain": (k0, "k_0 [1/s] of the paper's law (reference variant), "
+                                      "design.machine_gains"),
         "controller.position_gain": (kp, "k_p [N/m] of the paper's law, design.machine_gains"),
         "controller.velocity_gain": (kv, "k_v [N s/m] of the paper's law, design.machine_gains"),
         "observer.paper_gains": FIXED["observer.paper_gains"],

@@ -133,8 +133,8 @@ def _machine_lines(setup) -> list[str]:
     gains = gains_record(setup.gains)
     return [f"Machine `{setup.machine}` (`{setup.machine_folder.root}`): parameters "
             f"`{setup.params_path}`, C `{setup.c_dir}`. Designed gains (default law, "
-            f"`hydrosmc design`, the machine's `design.md`): k_0 = {gains['k0']:.4g} 1/s, k_p = {gains['kp']:.4g} N/m, "
-            f"k_v = {gains['kv']:.4g} N s/m, L = {gains['L']:.4g} m/s^4.", ""]
+            f"`hydrosmc design`, `design.md`): k_0 = {gains['k0']:.4g} 1/s, "
+            f"k_p = {gains['kp']:.4g} N/m, k_v = {gains['kv']:.4g} N s/m, L = {gains['L']:.4g} m/s^4.", ""]
 
 
 def render_report(identification, results: dict, setup) -> str:

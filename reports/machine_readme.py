@@ -65,7 +65,8 @@ def render_machine_readme(name: str, params: Params, valve_hz: float, datasheet:
     lines = [f"# Machine {name}", "",
              f"Written by `hydrosmc machine new` from `{datasheet}`. The files of this folder "
              "that `machine new` owns (`datasheet.toml`, `params.toml`, `truth_plant.toml`, "
-             "`experiments.toml`, this README, `design.toml`, `design.md`) are rewritten by `machine new --force`; "
+             "`experiments.toml`, this README, `design.toml`, `design.md`, `design.png`) are "
+             "rewritten by `machine new --force`; "
              "`generated_c/` and `out/` by the commands below.", "",
              "## Derived numbers", "",
              "| quantity | value |", "|---|---:|",

@@ -44,7 +44,8 @@ pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = sorted(p.parent.name for p in (ROOT / "examples").glob("*/datasheet.toml"))
-#: Issue 11's bounds: RMS and max error as shares of the move, saturation, gain over no-compensation.
+#: Issue 11's bounds: RMS and max error (shares of the move), saturation, gain over
+#: the no-compensation variant.
 RMS_SHARE, MAX_SHARE, SATURATION, IMPROVEMENT = 0.02, 0.05, 0.10, 3.0
 #: Issue 17's bounds.
 RATIO, GRID_SATURATION, STANDSTILL_PP = 1.5, 0.05, 1e-4

@@ -6,7 +6,8 @@ sampled loop with the hold, the valve's lag, the observer and the sensor
 noise, over the stroke, both flow directions, with and without friction).
 Writes ``DIR/design.toml`` (gains and verdict, bound to the parameter file's
 sha256: ``hydrosmc codegen --machine DIR`` reads the verdict) and
-``DIR/design.md`` (the report) and ``DIR/design.png`` (its modes), prints the report, and warns with one line
+``DIR/design.md`` (the report) and ``DIR/design.png`` (its modes), prints
+the report, and warns with one line
 per problem when the loop is weak (docs/gain-design.md).
 """
 from __future__ import annotations

@@ -27,9 +27,9 @@ from design.machine import (
     write_owned_files,
 )
 from design.machine_params import design_file_text
-from hydrosmc.commands.design import design_files
 from design.parameters import ParameterError, params_from_dict
 from design.plausibility import require_plausible
+from hydrosmc.commands.design import design_files
 from reports.machine_readme import render_machine_readme
 from sim.experiment_file import load_experiments
 from sim.machine import check_experiments_file, experiments_file_text, truth_file_text
@@ -58,7 +58,8 @@ def _header(kind: str, datasheet: Path, name: str) -> str:
             f"Keys are SI unless the key names another unit.")
 
 
-def machine_files(datasheet: Path, folder: Path) -> tuple[dict[str, str], list[str]]:
+def machine_files(datasheet: Path,
+                  folder: Path) -> tuple[dict[str, str | bytes], list[str]]:
     """The files of the machine folder (name -> text) and the plausibility warnings.
 
     Raises
@@ -79,7 +80,7 @@ def machine_files(datasheet: Path, folder: Path) -> tuple[dict[str, str], list[s
         check_experiments_file(path, params)
         experiments = load_experiments(path)
     design, report = design_files(params_text, str(folder / PARAMS_NAME), ds.name)
-    files = {
+    files: dict[str, str | bytes] = {
         **design,
         DATASHEET_NAME: datasheet.read_text(encoding="utf-8"),
         PARAMS_NAME: params_text,
