@@ -134,7 +134,8 @@ def _machine_lines(setup) -> list[str]:
     return [f"Machine `{setup.machine}` (`{setup.machine_folder.root}`): parameters "
             f"`{setup.params_path}`, C `{setup.c_dir}`. Designed gains (default law, "
             f"`hydrosmc design`, `design.md`): k_0 = {gains['k0']:.4g} 1/s, "
-            f"k_p = {gains['kp']:.4g} N/m, k_v = {gains['kv']:.4g} N s/m, L = {gains['L']:.4g} m/s^4.", ""]
+            f"k_p = {gains['kp']:.4g} N/m, k_v = {gains['kv']:.4g} N s/m, "
+            f"L = {gains['L']:.4g} m/s^4.", ""]
 
 
 def render_report(identification, results: dict, setup) -> str:
