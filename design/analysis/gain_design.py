@@ -30,6 +30,7 @@ sample of computation delay, for a PLC that applies u a cycle late.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import math
@@ -146,7 +147,9 @@ def design_gains(params: Params, gains=None) -> GainDesign:
     ``gains`` (9,), order design.controller.GAIN_NAMES, analyses other gains
     of the default law instead (a study; the rules' are what codegen emits).
     """
-    return _design(params, None if gains is None else tuple(float(g) for g in gains))
+    # cached by value: the same parameters from another file are the same design
+    return _design(dataclasses.replace(params, source="<design>"),
+                   None if gains is None else tuple(float(g) for g in gains))
 
 
 @functools.lru_cache(maxsize=16)
