@@ -11,7 +11,7 @@ PRECISION ?= double
 MACHINE ?=
 MACHINE_FLAG := $(if $(MACHINE),--machine $(MACHINE),)
 
-.PHONY: venv test test-fast lint codegen demo notebooks bench target fuzz clean
+.PHONY: venv test test-fast lint design codegen demo notebooks bench target fuzz clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -34,6 +34,10 @@ test-fast: venv
 lint: venv
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
+
+# a machine's gains and the analysis of its loop: DIR/design.{toml,md,png}
+design: venv
+	$(HYDROSMC) design $(MACHINE)
 
 codegen: venv
 	$(HYDROSMC) codegen --precision $(PRECISION) $(MACHINE_FLAG)
