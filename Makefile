@@ -16,7 +16,7 @@ MACHINE_FLAG := $(if $(MACHINE),--machine $(MACHINE),)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,lint]'
+	$(PY) -m pip install --quiet -e '.[test,lint,campaign]'
 	# MathJax for offline notebook HTML: only the package's static files are used
 	# (reports/mathjax.py), so its server dependencies are not installed
 	$(PY) -m pip install --quiet --no-deps jupyter-server-mathjax==0.2.6

@@ -87,6 +87,14 @@ static casadi_real casadi_if_else_zero(casadi_real c, casadi_real x) {
 static casadi_real casadi_not(casadi_real c) {
   return ((c >= 0.0) && (c <= 0.0)) ? 1.0 : 0.0;
 }""",
+    "and": """/* x && y of CasADi: 1 if both are nonzero, else 0 (NaN is nonzero). */
+static casadi_real casadi_and(casadi_real x, casadi_real y) {
+  return (((x >= 0.0) && (x <= 0.0)) || ((y >= 0.0) && (y <= 0.0))) ? 0.0 : 1.0;
+}""",
+    "or": """/* x || y of CasADi: 1 if either is nonzero, else 0 (NaN is nonzero). */
+static casadi_real casadi_or(casadi_real x, casadi_real y) {
+  return (((x >= 0.0) && (x <= 0.0)) && ((y >= 0.0) && (y <= 0.0))) ? 0.0 : 1.0;
+}""",
 }
 
 #: libm functions a body may call (all correctly rounded in IEEE 754 except pow
@@ -114,6 +122,8 @@ _STATEMENTS = (
     (re.compile(rf"^  ({_VAR})=\(({_X})([-+*/])({_X})\);$"), r"  \1=(\2\3\4);"),
     (re.compile(rf"^  ({_VAR})=\(-({_VAR})\);$"), r"  \1=(-\2);"),
     (re.compile(rf"^  ({_VAR})=\(({_X})(<=|<)({_X})\);$"), r"  \1=((\2\3\4) ? 1.0 : 0.0);"),
+    (re.compile(rf"^  ({_VAR})=\(({_X})&&({_X})\);$"), r"  \1=casadi_and(\2,\3);"),
+    (re.compile(rf"^  ({_VAR})=\(({_X})\|\|({_X})\);$"), r"  \1=casadi_or(\2,\3);"),
     (re.compile(rf"^  ({_VAR})=\(({_VAR})\?({_X}):0\);$"), r"  \1=casadi_if_else_zero(\2,\3);"),
     (re.compile(rf"^  ({_VAR})=\(!({_VAR})\);$"), r"  \1=casadi_not(\2);"),
     (re.compile(rf"^  ({_VAR})=casadi_(sign|fabs|sq)\(({_X})\);$"), r"  \1=casadi_\2(\3);"),

@@ -53,7 +53,9 @@ from codegen.manifest import REPO_ROOT, function_record
 from codegen.project import PREFIX as CONTROLLER_PREFIX
 from codegen.project import default_out_dir
 from design.controller import CONTROLLER_STATE_NAMES, GAIN_NAMES, MEAS_NAMES, MODE_NAMES, REF_NAMES
-from sim.plant import N_TRUTH, TruthPlant
+from sim.plant import N_TRUTH, TruthParams, TruthPlant
+from sim.plant.integration import StepPieces
+from sim.plant.stiffness import resolve_substeps
 
 from .closed_loop import LoopInputs, LoopLog
 
@@ -83,17 +85,35 @@ N_GAINS, N_MODES = len(GAIN_NAMES), len(MODE_NAMES)
 SIMULATION_FLAGS = ("-fno-math-errno", "-ffinite-math-only", "-fno-semantic-interposition")
 
 
-def render_loop_source(controller_symbol: str, plant_symbol: str, sensors_symbol: str) -> str:
-    """C source of the loop calling the three generated symbols."""
+def _max_macro(symbols: list[str], size: str) -> str:
+    """``LOOP_MAX(a_SZ_W, LOOP_MAX(b_SZ_W, ...))`` over the generated units' macros."""
+    expression = f"{symbols[-1]}_SZ_{size}"
+    for symbol in reversed(symbols[:-1]):
+        expression = f"LOOP_MAX({symbol}_SZ_{size}, {expression})"
+    return expression
+
+
+def render_loop_source(controller_symbol: str, sensors_symbol: str, plant: TruthPlant) -> str:
+    """C source of the loop calling the controller, the sensors and the plant's pieces."""
+    symbols = [controller_symbol, sensors_symbol,
+               *(TRUTH_PREFIX + f.name() for f in plant.pieces.functions())]
     return Template(TEMPLATE.read_text(encoding="utf-8")).substitute(
-        controller=controller_symbol, plant=plant_symbol, sensors=sensors_symbol)
+        controller=controller_symbol, sensors=sensors_symbol, prefix=TRUTH_PREFIX,
+        **{f"sz_{size.lower()}": _max_macro(symbols, size) for size in ("ARG", "RES", "W", "IW")})
 
 
-def render_loop_header() -> str:
-    """``hydrosmc_loop.h``: the loop's sizes (from the Python definitions) and prototype."""
+def render_loop_header(plant: TruthPlant | None = None) -> str:
+    """``hydrosmc_loop.h``: the loop's sizes (from the Python definitions) and prototypes.
+
+    Without a ``plant`` the truth plant's sizes are 0 (for a program that
+    calls the controller only, like the benchmark harness without the loop).
+    """
     return Template(HEADER_TEMPLATE.read_text(encoding="utf-8")).substitute(
         n_truth=N_TRUTH, n_meas=N_MEAS, n_ref=N_REF, n_state=N_STATE, n_gains=N_GAINS,
-        n_modes=N_MODES, n_out=len(OUT_COLUMNS), out_columns=", ".join(OUT_COLUMNS))
+        n_modes=N_MODES, n_out=len(OUT_COLUMNS), out_columns=", ".join(OUT_COLUMNS),
+        n_theta=plant.pieces.theta_size if plant is not None else 0,
+        two_regime=int(plant is not None and plant.pieces.scheme == "two-regime"),
+        sample_time=repr(float(plant.truth.sample_time)) if plant is not None else "0.0")
 
 
 @dataclass(frozen=True)
@@ -161,11 +181,10 @@ def build_c_loop(plant: TruthPlant, controller_source: str | Path = "double",
                          f"{manifest['precision']} build")
     controller_symbol = manifest["functions"][function]["symbol"]
     controller_files = [controller_dir / f"{controller_symbol}{suffix}" for suffix in (".c", ".h")]
-    functions = [plant.step, plant.sensors]
+    functions = [*plant.pieces.functions(), plant.sensors]
     truth_files = emit_sources(functions, "double", TRUTH_PREFIX)
-    loop_text = render_loop_source(controller_symbol, TRUTH_PREFIX + plant.step.name(),
-                                   TRUTH_PREFIX + plant.sensors.name())
-    header_text = render_loop_header()
+    loop_text = render_loop_source(controller_symbol, TRUTH_PREFIX + plant.sensors.name(), plant)
+    header_text = render_loop_header(plant)
     flags = unit_flags(controller_files[0], "double")
     truth_flags = (*flags, *SIMULATION_FLAGS)
     digest = content_digest(
@@ -190,9 +209,13 @@ def build_c_loop(plant: TruthPlant, controller_source: str | Path = "double",
     return _layout(folder, controller_dir, truth_sources, function)
 
 
-def sensor_noise(plant: TruthPlant, samples: int, enabled: bool = True) -> np.ndarray:
-    """(samples, 3) transducer noise [V], drawn exactly as ``run_closed_loop`` draws it."""
-    truth = plant.truth
+def sensor_noise(plant: TruthPlant, samples: int, enabled: bool = True,
+                 truth: TruthParams | None = None) -> np.ndarray:
+    """(samples, 3) transducer noise [V], drawn exactly as ``run_closed_loop`` draws it.
+
+    ``truth`` (default the plant's) supplies the seed and the RMS values.
+    """
+    truth = plant.truth if truth is None else truth
     if not enabled:
         return np.zeros((samples, 3))
     rng = np.random.default_rng(truth.noise_seed)
@@ -202,6 +225,7 @@ def sensor_noise(plant: TruthPlant, samples: int, enabled: bool = True) -> np.nd
 
 
 _DOUBLE_P = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+_MAYBE_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 
 @dataclass
@@ -217,6 +241,9 @@ class LoopArrays:
     noise: np.ndarray           #: (N, 3) [V]
     quantize: bool
     delay: bool
+    theta: np.ndarray           #: the truth plant's run-time values (sim/plant/runtime.py)
+    substeps: int               #: its RK4 substeps
+    durations: np.ndarray | None  #: (N,) sample lengths [s], None: all tau
     log_x: np.ndarray           #: (N, 7)
     log_meas: np.ndarray        #: (N, 3)
     log_state: np.ndarray       #: (N, 6)
@@ -227,29 +254,84 @@ class LoopArrays:
         return len(self.load_reference)
 
 
+class TruthSample:
+    """``step(x, u, F_load_ref) -> x_next`` of one truth plant, by the loop library's C.
+
+    Calls ``hydrosmc_truth_sample`` with the run-time values and substeps of
+    ``truth``: the C the loop runs, for a Python loop (with an on-line
+    estimator in it) on any truth plant of the library's structure.
+    """
+
+    def __init__(self, cdll, truth: TruthParams, pieces: StepPieces):
+        if truth.substeps is None:
+            raise ValueError("the truth's substeps must be resolved (sim.plant.stiffness)")
+        self._function = cdll.hydrosmc_truth_sample
+        self._function.argtypes = [_DOUBLE_P, ctypes.c_double, ctypes.c_double, _DOUBLE_P,
+                                   ctypes.c_int, ctypes.c_double, ctypes.c_int, _DOUBLE_P]
+        self._function.restype = ctypes.c_int
+        self.truth = truth
+        self.theta = np.ascontiguousarray(pieces.theta(truth))
+        self.substeps = int(truth.substeps)
+
+    def __call__(self, x, u, f_load_ref) -> np.ndarray:
+        start = np.ascontiguousarray(np.asarray(x, dtype=np.float64).ravel())
+        x_next = np.empty(N_TRUTH)
+        status = self._function(start, float(u), float(f_load_ref), self.theta, self.substeps,
+                                float(self.truth.sample_time), 1, x_next)
+        if status != 0:
+            raise RuntimeError(f"hydrosmc_truth_sample returned {status}")
+        return x_next
+
+
 class CLoop:
-    """The compiled loop, called through ctypes (one call per run)."""
+    """The compiled loop, called through ctypes (one call per run).
+
+    One library serves every truth plant of its plant's structure (load
+    source, scheme, sample time): a run's :attr:`LoopInputs.truth` gives its
+    own values and substeps.
+    """
 
     def __init__(self, build: CLoopBuild, plant: TruthPlant):
         self.build_info, self.plant = build, plant
         self._cdll = ctypes.CDLL(str(build.library))
         self._run = getattr(self._cdll, LOOP_SYMBOL)
         self._run.argtypes = [ctypes.c_long, *[_DOUBLE_P] * 7, ctypes.c_int, ctypes.c_int,
-                              *[_DOUBLE_P] * 4]
+                              _DOUBLE_P, ctypes.c_int, _MAYBE_DOUBLE_P, *[_DOUBLE_P] * 4]
         self._run.restype = ctypes.c_int
 
-    def truth_functions(self) -> tuple[CFunction, CFunction]:
+    def truth_functions(self, truth: TruthParams | None = None) -> tuple[TruthSample, CFunction]:
         """(truth plant step, truth sensors) of the loaded library, callable through ctypes.
 
-        The library exports the truth plant's generated functions as
-        ``TRUTH_PREFIX + name``; a Python loop (with an on-line estimator in
-        it) calls exactly the C the loop runs.
+        The step is ``hydrosmc_truth_sample`` with the values of ``truth``
+        (default the loop's plant, resolved); the sensors are the generated
+        ``truth_sensors``. A Python loop (with an on-line estimator in it)
+        calls exactly the C the loop runs.
         """
-        def bind(function) -> CFunction:
-            record = function_record(function, TRUTH_PREFIX + function.name())
-            return CFunction(self._cdll, function.name(), record, ctypes.c_double)
+        record = function_record(self.plant.sensors, TRUTH_PREFIX + self.plant.sensors.name())
+        sensors = CFunction(self._cdll, self.plant.sensors.name(), record, ctypes.c_double)
+        truth = self.plant.truth if truth is None else self.check_structure(truth)
+        return TruthSample(self._cdll, truth, self.plant.pieces), sensors
 
-        return bind(self.plant.step), bind(self.plant.sensors)
+    def check_structure(self, truth: TruthParams) -> TruthParams:
+        """``truth`` with its substeps resolved, if this library can run it (else ValueError)."""
+        mine = self.plant.truth
+        if truth.substeps is None:
+            truth = resolve_substeps(truth)
+        problems = [name for name, a, b in (
+            ("sample time", truth.sample_time, mine.sample_time),
+            ("load source", truth.load_time_constant == 0, mine.load_time_constant == 0),
+            ("load time constant", truth.load_time_constant, mine.load_time_constant),
+            ("scheme", truth.scheme, mine.scheme),
+            ("geometry", (truth.plant.piston_area, truth.plant.area_ratio, truth.plant.stroke),
+             (mine.plant.piston_area, mine.plant.area_ratio, mine.plant.stroke)),
+            ("sensors", (truth.adc_bits, truth.design.pressure_sensor_max,
+                         truth.design.full_scale_voltage),
+             (mine.adc_bits, mine.design.pressure_sensor_max, mine.design.full_scale_voltage)))
+            if a != b]
+        if problems:
+            raise ValueError(f"this C loop was built for another truth plant structure "
+                             f"({', '.join(problems)} differ): build one for it")
+        return truth
 
     @classmethod
     def build(cls, plant: TruthPlant, controller_source: str | Path = "double",
@@ -259,7 +341,12 @@ class CLoop:
         return cls(build_c_loop(plant, controller_source, build_root, function), plant)
 
     def prepare(self, inputs: LoopInputs) -> LoopArrays:
-        """Inputs converted and logs allocated for :meth:`run_arrays` (not timed by the bench)."""
+        """Inputs converted and logs allocated for :meth:`run_arrays` (not timed by the bench).
+
+        The truth plant is ``inputs.truth`` (its run-time values and substeps;
+        default the loop's plant), its noise ``inputs.noise`` or drawn from
+        that truth's seed.
+        """
         n = len(inputs.time)
 
         def vector(value, size, name):
@@ -271,24 +358,38 @@ class CLoop:
         reference = np.ascontiguousarray(inputs.reference, dtype=np.float64)
         if reference.shape != (n, N_REF):
             raise ValueError(f"reference must be ({n}, {N_REF}), got {reference.shape}")
-        delay = (self.plant.truth.computation_delay if inputs.computation_delay is None
-                 else inputs.computation_delay)
+        truth = (self.plant.truth if inputs.truth is None
+                 else self.check_structure(inputs.truth))
+        delay = truth.computation_delay if inputs.computation_delay is None \
+            else inputs.computation_delay
+        if inputs.noise is not None:
+            noise = np.ascontiguousarray(inputs.noise, dtype=np.float64)
+            if noise.shape != (n, N_MEAS):
+                raise ValueError(f"noise must be ({n}, {N_MEAS}), got {noise.shape}")
+        else:
+            noise = np.ascontiguousarray(sensor_noise(self.plant, n, inputs.sensor_noise, truth))
+        durations = (None if inputs.durations is None
+                     else vector(inputs.durations, n, "durations"))
         return LoopArrays(
             x0=vector(inputs.x0, N_TRUTH, "x0"),
             state0=vector(inputs.controller_state0, N_STATE, "controller_state0"),
             gains=vector(inputs.gains, N_GAINS, "gains"),
             modes=vector(inputs.modes, N_MODES, "modes"),
             reference=reference, load_reference=vector(inputs.load_reference, n, "load_reference"),
-            noise=np.ascontiguousarray(sensor_noise(self.plant, n, inputs.sensor_noise)),
-            quantize=bool(inputs.quantize), delay=bool(delay),
+            noise=noise, quantize=bool(inputs.quantize), delay=bool(delay),
+            theta=np.ascontiguousarray(self.plant.pieces.theta(truth)),
+            substeps=int(truth.substeps), durations=durations,
             log_x=np.zeros((n, N_TRUTH)), log_meas=np.zeros((n, N_MEAS)),
             log_state=np.zeros((n, N_STATE)), log_out=np.zeros((n, len(OUT_COLUMNS))))
 
     def run_arrays(self, arrays: LoopArrays) -> None:
         """One call of the C loop over ``arrays`` (fills its logs in place)."""
         a = arrays
+        durations = (None if a.durations is None
+                     else a.durations.ctypes.data_as(_MAYBE_DOUBLE_P))
         status = self._run(a.samples, a.x0, a.state0, a.gains, a.modes, a.reference,
                            a.load_reference, a.noise, int(a.quantize), int(a.delay),
+                           a.theta, a.substeps, durations,
                            a.log_x, a.log_meas, a.log_state, a.log_out)
         if status != 0:
             raise RuntimeError(f"{LOOP_SYMBOL} returned {status} (1 sensors, 2 controller, "

@@ -22,7 +22,7 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from sim.plant import N_TRUTH, TruthPlant
+from sim.plant import N_TRUTH, TruthParams, TruthPlant
 
 LOG = logging.getLogger(__name__)
 
@@ -86,6 +86,16 @@ class LoopInputs:
         the truth state exactly (integration tests).
     computation_delay : bool or None
         Apply u one sample late; None takes the truth file's setting.
+    truth : TruthParams or None
+        The C loop's truth plant for this run (its run-time values and
+        substeps, :class:`sim.c_loop.CLoop`); None: the loop's own. The
+        Python loop runs the plant it is given.
+    noise : ndarray (N, 3) or None
+        Transducer noise [V] to add instead of drawing the truth's (a
+        campaign's own seed, offsets).
+    durations : ndarray (N,) or None
+        Length of each sample [s] for the plant (sample-time jitter, C loop
+        only); None: all tau.
     """
 
     time: np.ndarray
@@ -98,6 +108,9 @@ class LoopInputs:
     sensor_noise: bool = True
     quantize: bool = True
     computation_delay: bool | None = None
+    truth: TruthParams | None = None
+    noise: np.ndarray | None = None
+    durations: np.ndarray | None = None
 
 
 @dataclass
@@ -183,6 +196,10 @@ def run_closed_loop(plant: TruthPlant, controller: ControllerBackend, inputs: Lo
                           truth.pressure_noise_volt])
     noise = (rng.standard_normal((n, 3)) * noise_rms if inputs.sensor_noise
              else np.zeros((n, 3)))
+    if inputs.noise is not None:
+        noise = np.asarray(inputs.noise, dtype=float)
+    if inputs.durations is not None:
+        raise ValueError("sample-time jitter (durations) runs in the C loop only")
     gains = np.asarray(inputs.gains, dtype=float)
     modes = np.asarray(inputs.modes, dtype=float)
 

@@ -67,7 +67,8 @@ def build_harness(controller_dir: Path, precision: str, build_root: Path,
     controller_dir = Path(controller_dir)
     units = [Unit(source, (*unit_flags(source, precision), *STACK_FLAGS), (controller_dir,))
              for source in plc_sources(controller_dir)]
-    header = render_loop_header()
+    header = ((loop.folder / LOOP_HEADER).read_text(encoding="utf-8") if loop
+              else render_loop_header())
     harness_flags = (*STRICT_FLAGS, *(("-DHARNESS_WITH_LOOP",) if loop else ()))
     extra = [*loop.truth_objects, loop.loop_object] if loop else []
     digest = content_digest(
@@ -104,8 +105,10 @@ def write_loop_inputs(path: Path, arrays) -> Path:
     """The harness's LOOP file from :class:`sim.c_loop.LoopArrays`."""
     a = arrays
     rows = np.column_stack([a.reference, a.load_reference, a.noise])
+    if a.durations is not None:
+        raise ValueError("the harness runs samples of the nominal length only")
     data = np.concatenate([[a.samples, float(a.quantize), float(a.delay)], a.x0, a.state0,
-                           a.gains, a.modes, rows.ravel()])
+                           a.gains, a.modes, [float(a.substeps)], a.theta, rows.ravel()])
     data.astype("<f8").tofile(path)
     return Path(path)
 

@@ -223,7 +223,7 @@ def run_bench(budget: Budget, quick: bool, build_dir: Path, controller_root: Pat
             if harness.with_loop:
                 loop_profile = harness_lib.callgrind_loop(
                     harness, loop_file, budget.callgrind_loop_samples, work,
-                    "sim_" + plant.step.name(), "sim_" + plant.sensors.name())
+                    "hydrosmc_truth_sample", "sim_" + plant.sensors.name())
 
     LOG.info("Python-side calls: %d rows x %d", budget.per_call_rows, budget.per_call_repeats)
     library = load_library(controller_dirs["double"], build_dir / "clib")

@@ -126,12 +126,20 @@ def truth_rhs_expr(truth: TruthParams, x, u, f_load_ref):
     return amplified_rhs_expr(truth, x, valve_amplifier(u), f_load_ref)
 
 
-def amplified_rhs_expr(truth: TruthParams, x, u_valve, f_load_ref):
+def amplified_rhs_expr(truth: TruthParams, x, u_valve, f_load_ref, region: bool = False):
     """dx/dt (7,) for the amplifier output ``u_valve`` (already in [-1, 1]).
 
     The integrator's substeps hold the input, so the step clips it once per
     sample instead of once per right-hand side (clipping is idempotent: the
     same numbers).
+
+    ``region=True`` gives the same function restricted to the working region
+    (piston between the stops, both pressures between the air-release and
+    the relief cracking pressure): there the end-stop force and the relief
+    flows are exact zeros and the cavitation guard's factor is exactly 1, so
+    dropping them leaves the same doubles at about 60 % of the operations
+    (tests/test_truth_integration.py). Only valid where the caller has
+    checked the region (sim/plant/integration.py).
     """
     plant = truth.plant
     x_p, v_p, p_a, p_b, x_s, v_s, f_load = (x[i] for i in range(N_TRUTH))
@@ -141,19 +149,28 @@ def amplified_rhs_expr(truth: TruthParams, x, u_valve, f_load_ref):
 
     q_a, q_b = valve_flows(truth, opening, p_a, p_b)
     leakage_a_to_b = plant.leakage_coefficient * (p_a - p_b)
-    relief_a = truth.relief_flow_gain * ca.fmax(p_a - truth.relief_cracking_pressure, 0)
-    relief_b = truth.relief_flow_gain * ca.fmax(p_b - truth.relief_cracking_pressure, 0)
     area_a = plant.piston_area
     area_b = plant.area_ratio * plant.piston_area
-    dp_a = pressure_rate(truth, p_a, chamber_volume_a(plant, x_p),
-                         q_a - leakage_a_to_b - relief_a - area_a * v_p)
-    dp_b = pressure_rate(truth, p_b, chamber_volume_b(plant, x_p),
-                         q_b + leakage_a_to_b - relief_b + area_b * v_p)
+    if region:
+        # relief closed (q - 0 = q), E_eff = E' (rising + falling = 1 * q + 0)
+        dp_a = plant.bulk_modulus / chamber_volume_a(plant, x_p) * (
+            q_a - leakage_a_to_b - area_a * v_p)
+        dp_b = plant.bulk_modulus / chamber_volume_b(plant, x_p) * (
+            q_b + leakage_a_to_b + area_b * v_p)
+    else:
+        relief_a = truth.relief_flow_gain * ca.fmax(p_a - truth.relief_cracking_pressure, 0)
+        relief_b = truth.relief_flow_gain * ca.fmax(p_b - truth.relief_cracking_pressure, 0)
+        dp_a = pressure_rate(truth, p_a, chamber_volume_a(plant, x_p),
+                             q_a - leakage_a_to_b - relief_a - area_a * v_p)
+        dp_b = pressure_rate(truth, p_b, chamber_volume_b(plant, x_p),
+                             q_b + leakage_a_to_b - relief_b + area_b * v_p)
 
     hydraulic = area_a * p_a - area_b * p_b
     # constant divisors as products with their reciprocals (a multiply, not a divide)
-    accel = (hydraulic - truth_friction_force(truth, v_p) - f_load
-             + end_stop_force(truth, x_p, v_p)) * (1 / plant.moving_mass)
+    net = hydraulic - truth_friction_force(truth, v_p) - f_load
+    if not region:                   # between the stops the contact force is + 0
+        net = net + end_stop_force(truth, x_p, v_p)
+    accel = net * (1 / plant.moving_mass)
     if truth.load_time_constant > 0:
         d_load = (f_load_ref - f_load) * (1 / truth.load_time_constant)
     else:

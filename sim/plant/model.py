@@ -25,8 +25,11 @@ Physics beyond the design model (numbers in ``sim/plant/truth_plant.toml``):
   ``15/8 v_eps``;
 * load: ``F_load' = (F_load_ref - F_load) / T_L`` (or ``F_load = F_load_ref``).
 
-Integration: classic RK4, ``substeps`` steps per sample: the file's accuracy
-floor (12, 83 us) or more, as the stiffest mode needs (``sim/plant/stiffness.py``).
+Integration (``sim/plant/integration.py``): classic RK4, ``substeps`` steps per
+sample (the file's accuracy floor, 12, or more, as the stiffest mode needs:
+``sim/plant/stiffness.py``), or a 6th-order method outside the friction's
+stick band. The step's parameters are run-time inputs of its C
+(``sim/plant/runtime.py``): one build serves any truth plant.
 
 Every nonlinearity is a rational or polynomial expression with square roots
 (no exp, tanh or pow): emitted as C they are a few instructions each, which
@@ -39,9 +42,10 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from design.discretization import rk4_step
+import numpy as np
 
-from .equations import N_TRUTH, amplified_rhs_expr, sensor_expr, truth_rhs_expr, valve_amplifier
+from .equations import N_TRUTH, sensor_expr, truth_rhs_expr
+from .integration import StepPieces, build_pieces, sample_function
 from .parameters import TruthParams
 from .stiffness import resolve_substeps
 
@@ -57,27 +61,31 @@ class TruthPlant:
         (no pressure clamp: what CVODES integrates).
     step : casadi.Function
         ``truth_plant_step(x_truth, u, F_load_ref) -> x_next``, one sample tau
-        of RK4 substeps with the cavitation clamp after each substep.
+        (:func:`sim.plant.integration.sample_function`: the pieces below with
+        this plant's run-time values and substeps).
     sensors : casadi.Function
         ``truth_sensors(x_truth, noise_volt[3]) -> meas[3]``: transducers,
         saturation and ADC quantization; meas = [x_p, p_A, p_B] in SI.
     truth : TruthParams
+    pieces : StepPieces
+        The step's pieces with the run-time values theta as an input: what the
+        C loop links, so one build serves any truth of the same structure.
     """
 
     rhs: ca.Function
     step: ca.Function
     sensors: ca.Function
     truth: TruthParams
+    pieces: StepPieces
 
     def functions(self) -> dict[str, ca.Function]:
         """The three functions by name (for code generation)."""
         return {f.name(): f for f in (self.rhs, self.step, self.sensors)}
 
-
-def _clamp_state(truth: TruthParams, x, f_load_ref):
-    """Cavitation clamp p >= 0; an ideal load source sits at its reference."""
-    f_load = f_load_ref if truth.load_time_constant == 0 else x[6]
-    return ca.vertcat(x[0], x[1], ca.fmax(x[2], 0), ca.fmax(x[3], 0), x[4], x[5], f_load)
+    @property
+    def theta(self) -> np.ndarray:
+        """This plant's run-time values (:meth:`sim.plant.integration.StepPieces.theta`)."""
+        return self.pieces.theta(self.truth)
 
 
 def truth_rhs_function(truth: TruthParams) -> ca.Function:
@@ -92,12 +100,14 @@ def truth_rhs_function(truth: TruthParams) -> ca.Function:
                        ["x_truth", "u", "F_load_ref"], ["dx"])
 
 
-def build_truth_plant(truth: TruthParams) -> TruthPlant:
+def build_truth_plant(truth: TruthParams, pieces: StepPieces | None = None) -> TruthPlant:
     """Build the truth plant's named functions from ``truth``.
 
     The plant picks its substeps (:func:`sim.plant.stiffness.resolve_substeps`:
     the file's accuracy floor or more, as its stiffest mode needs); the
-    returned :attr:`TruthPlant.truth` holds the number used.
+    returned :attr:`TruthPlant.truth` holds the number used. ``pieces`` (of a
+    plant with the same structure: load source, scheme) saves building them
+    again.
 
     Raises
     ------
@@ -107,26 +117,16 @@ def build_truth_plant(truth: TruthParams) -> TruthPlant:
         whose integration would be unstable.
     """
     truth = resolve_substeps(truth)
-    substeps = truth.substeps
-    if substeps is None:                      # resolve_substeps always sets it
+    if truth.substeps is None:                      # resolve_substeps always sets it
         raise RuntimeError("the truth plant's substeps were not resolved")
+    if pieces is None or pieces.scheme != truth.scheme:
+        pieces = build_pieces(truth, truth.scheme)
     x = ca.SX.sym("x_truth", N_TRUTH)
-    u, f_ref = ca.SX.sym("u"), ca.SX.sym("F_load_ref")
-    rhs = truth_rhs_function(truth)
-    u_valve = ca.SX.sym("u_valve")
-    held = ca.Function("truth_rhs_amplified", [x, u_valve, f_ref],
-                       [amplified_rhs_expr(truth, x, u_valve, f_ref)])
-    amplified = valve_amplifier(u)
-    x_next = _clamp_state(truth, x, f_ref)
-    for _ in range(substeps):
-        x_next = _clamp_state(truth, rk4_step(held, x_next, (amplified, f_ref), truth.substep),
-                              f_ref)
-    step = ca.Function("truth_plant_step", [x, u, f_ref], [x_next],
-                       ["x_truth", "u", "F_load_ref"], ["x_next"])
     noise = ca.SX.sym("noise_volt", 3)
     sensors = ca.Function("truth_sensors", [x, noise], [sensor_expr(truth, x, noise)],
                           ["x_truth", "noise_volt"], ["meas"])
-    return TruthPlant(rhs=rhs, step=step, sensors=sensors, truth=truth)
+    return TruthPlant(rhs=truth_rhs_function(truth), step=sample_function(pieces, truth),
+                      sensors=sensors, truth=truth, pieces=pieces)
 
 
 def equilibrium_state(truth: TruthParams, x_p0: float, f_load0: float = 0.0):

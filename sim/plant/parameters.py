@@ -32,6 +32,11 @@ DEFAULT_TRUTH_FILE = Path(__file__).with_name("truth_plant.toml")
 #: and ``tau / substeps`` is computed in double). The plant's stiffness sets
 #: the real bounds of the substeps (:func:`sim.plant.stiffness.check_substeps`).
 MAX_COUNT = 2 ** 53
+#: How the step integrates a sample (sim/plant/integration.py): classic RK4, or a
+#: 6th-order method outside the friction's stick band with RK4 inside it.
+INTEGRATION_SCHEMES = ("rk4", "two-regime")
+#: The scheme every plant uses unless told otherwise (``with_overrides(scheme=...)``).
+DEFAULT_SCHEME = "rk4"
 
 
 @dataclass(frozen=True)
@@ -71,6 +76,8 @@ class TruthParams:
     #: stiffest mode needs). A number set by :meth:`with_overrides` is used as it is
     #: (and refused by the plant builder if the stiffest mode needs more).
     substeps: int | None = None
+    #: Integration scheme, one of :data:`INTEGRATION_SCHEMES` (sim/plant/integration.py).
+    scheme: str = DEFAULT_SCHEME
 
     @property
     def plant(self) -> Params:
@@ -226,6 +233,9 @@ def _validate_consistency(truth: TruthParams) -> None:
         design_schema_keys(), "double")
     if problem is not None:
         raise ParameterError(f"{where}: with its [mismatch] factors applied, {problem}")
+    if truth.scheme not in INTEGRATION_SCHEMES:
+        raise ParameterError(f"{where}: unknown integration scheme {truth.scheme!r}; choose "
+                             f"one of {', '.join(INTEGRATION_SCHEMES)}")
     if not 0.0 < truth.spool_travel_limit <= 1.5:
         raise ParameterError(f"{where}: valve.spool_travel_limit must be in (0, 1.5]")
     longest_step = truth.sample_time / (truth.min_substeps if truth.substeps is None

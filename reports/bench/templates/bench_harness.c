@@ -14,8 +14,9 @@
  * INPUTS (raw little-endian doubles): rows, gains, modes, then rows x
  * (meas, ref, state) -- recorded from a closed-loop run, so the
  * calls see the values (and branches) the controller sees in operation.
- * LOOP: samples, quantize, delay, x0, state0, gains, modes, then samples x
- * (reference, load_reference, noise); sizes from hydrosmc_loop.h.
+ * LOOP: samples, quantize, delay, x0, state0, gains, modes, the truth plant's
+ * substeps and run-time values (theta), then samples x (reference,
+ * load_reference, noise); sizes from hydrosmc_loop.h.
  *
  * Timing: CLOCK_MONOTONIC around batches of BATCH consecutive calls, so the
  * clock's own cost (~20 ns) is spread over BATCH calls; prints the median,
@@ -35,9 +36,9 @@
 #define ROW_WIDTH (LOOP_N_MEAS + LOOP_N_REF + LOOP_N_STATE)
 #define N_GAINS LOOP_N_GAINS
 #define N_MODES LOOP_N_MODES
-/* LOOP file: samples, quantize, delay, x0, state0, gains, modes; then per sample
- * the reference, the load reference and the noise. */
-#define HEADER_WIDTH (3 + LOOP_N_TRUTH + LOOP_N_STATE + N_GAINS + N_MODES)
+/* LOOP file: samples, quantize, delay, x0, state0, gains, modes, substeps, theta;
+ * then per sample the reference, the load reference and the noise. */
+#define HEADER_WIDTH (4 + LOOP_N_TRUTH + LOOP_N_STATE + N_GAINS + N_MODES + LOOP_N_THETA)
 #define SAMPLE_WIDTH (LOOP_N_REF + 1 + LOOP_N_MEAS)
 
 static volatile double sink;   /* keeps the results observable */
@@ -186,7 +187,8 @@ static int run_loop(const char *path) {
   long count, samples, k;
   int status = 1;
   double *raw = read_doubles(path, &count), *x0, *state0, *gains, *modes;
-  double *reference, *load, *noise, *log_x, *log_meas, *log_state, *log_out;
+  double *reference, *load, *noise, *log_x, *log_meas, *log_state, *log_out, *theta;
+  int substeps;
   if (!raw || count < HEADER_WIDTH) return 1;
   samples = (long) raw[0];
   if (samples < 1 || count != HEADER_WIDTH + samples * SAMPLE_WIDTH) {
@@ -197,6 +199,8 @@ static int run_loop(const char *path) {
   state0 = x0 + LOOP_N_TRUTH;
   gains = state0 + LOOP_N_STATE;
   modes = gains + N_GAINS;
+  substeps = (int) modes[N_MODES];
+  theta = modes + N_MODES + 1;
   reference = malloc((size_t) samples * LOOP_N_REF * sizeof(double));
   load = malloc((size_t) samples * sizeof(double));
   noise = malloc((size_t) samples * LOOP_N_MEAS * sizeof(double));
@@ -205,7 +209,7 @@ static int run_loop(const char *path) {
   log_state = malloc((size_t) samples * LOOP_N_STATE * sizeof(double));
   log_out = malloc((size_t) samples * LOOP_N_OUT * sizeof(double));
   if (reference && load && noise && log_x && log_meas && log_state && log_out) {
-    const double *rows = modes + N_MODES;
+    const double *rows = theta + LOOP_N_THETA;
     for (k = 0; k < samples; ++k) {
       const double *row = rows + SAMPLE_WIDTH * k;
       memcpy(reference + LOOP_N_REF * k, row, LOOP_N_REF * sizeof(double));
@@ -213,7 +217,8 @@ static int run_loop(const char *path) {
       memcpy(noise + LOOP_N_MEAS * k, row + LOOP_N_REF + 1, LOOP_N_MEAS * sizeof(double));
     }
     status = hydrosmc_loop_run(samples, x0, state0, gains, modes, reference, load, noise,
-                               raw[1] > 0.5, raw[2] > 0.5, log_x, log_meas, log_state, log_out);
+                               raw[1] > 0.5, raw[2] > 0.5, theta, substeps, NULL,
+                               log_x, log_meas, log_state, log_out);
     printf("loop samples=%ld status=%d x_p_end=%.17g\n", samples, status,
            log_x[LOOP_N_TRUTH * (samples - 1)]);
   }
