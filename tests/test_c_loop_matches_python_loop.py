@@ -25,6 +25,7 @@ from codegen.project import generate_project
 from design.controller import CONTROLLER_STATE_NAMES, GAIN_NAMES, MEAS_NAMES, VARIANT_MODES
 from sim.c_loop import (
     OUT_COLUMNS,
+    TRUTH_PREFIX,
     CLoop,
     build_c_loop,
     render_loop_header,
@@ -145,18 +146,20 @@ def test_simulation_flags_allow_no_reordering():
     assert "-ffinite-math-only" in SIMULATION_FLAGS      # the documented set
 
 
-def test_loop_source_is_plc_style_c():
-    source = render_loop_source("ctl", "plant", "sensors")
+def test_loop_source_is_plc_style_c(setup):
+    source = render_loop_source("ctl", "sensors", setup.plant)
     # no heap, no system headers (so no stdio), no static state (reentrant)
     for forbidden in ("malloc(", "calloc(", "free(", "#include <", "printf(", "static "):
         assert forbidden not in source
     assert [line for line in source.splitlines() if line.startswith("#include")] == [
-        '#include "hydrosmc_loop.h"', '#include "ctl.h"', '#include "plant.h"',
-        '#include "sensors.h"']
+        '#include "hydrosmc_loop.h"', '#include "ctl.h"', '#include "sensors.h"',
+        # every scheme's pieces (the two-regime ones inside #if LOOP_TWO_REGIME)
+        *[f'#include "{TRUTH_PREFIX}truth_{name}.h"' for name in (
+            "start", "rk4_substep", "region_substep", "coarse_start", "coarse_sample")]]
     assert "ctl(arg, res, iw, w, 0)" in source
 
 
-def test_loop_header_sizes_come_from_the_python_definitions():
+def test_loop_header_sizes_come_from_the_python_definitions(setup):
     """hydrosmc_loop.h states every size once, from the Python side, and the
     loop source uses the macros instead of numbers."""
     header = render_loop_header()
@@ -166,7 +169,7 @@ def test_loop_header_sizes_come_from_the_python_definitions():
                          ("LOOP_N_OUT", len(OUT_COLUMNS))):
         assert f"#define {macro} {value}" in header
     assert "int hydrosmc_loop_run(" in header
-    source = render_loop_source("ctl", "plant", "sensors")
+    source = render_loop_source("ctl", "sensors", setup.plant)
     assert "#define LOOP_N_" not in source and "int hydrosmc_loop_run(long samples" in source
 
 
@@ -174,6 +177,6 @@ def test_library_exports_the_truth_plant_functions(setup, c_loop):
     step = setup.plant.step
     c_step, _ = c_loop.truth_functions()
     x0 = experiment_1(setup, SHORT_SECONDS).x0
-    # the same instruction list compiled vs CasADi's VM: identical doubles
-    np.testing.assert_array_equal(c_step(x0, 0.3, 150.0)[0],
+    # the same pieces compiled vs CasADi's VM: identical doubles
+    np.testing.assert_array_equal(c_step(x0, 0.3, 150.0),
                                   np.asarray(step(x0, 0.3, 150.0)).ravel())

@@ -347,12 +347,15 @@ def test_truth_step_has_no_transcendental_calls(plant):
     """Every nonlinearity is rational, polynomial or a square root (what keeps it fast).
 
     exp, tanh and pow were 70 % of the C loop's instructions; the replacements
-    are documented in docs/simulator.md. Counted on the one-sample step that
+    are documented in docs/simulator.md. Counted on the step's pieces, which
     the C loop runs.
     """
     import casadi as ca
 
-    kinds = {plant.step.instruction_id(k) for k in range(plant.step.n_instructions())}
+    # the step is an MX composition of SX pieces (sim/plant/integration.py): the
+    # pieces hold every operation
+    kinds = {function.instruction_id(k) for function in plant.pieces.functions()
+             for k in range(function.n_instructions())}
     for op in (ca.OP_EXP, ca.OP_TANH, ca.OP_POW, ca.OP_CONSTPOW, ca.OP_LOG, ca.OP_SIN, ca.OP_COS):
         assert op not in kinds
     assert ca.OP_SQRT in kinds                       # the orifice roots are there
