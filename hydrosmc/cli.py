@@ -36,6 +36,8 @@ COMMANDS = {
                   "execute the derivation notebooks and render HTML"),
     "bench": ("hydrosmc.commands.bench", "benchmark the controller step and the closed loop"),
     "export": ("hydrosmc.commands.export", "the controller as an FMU or as Structured Text"),
+    "campaign": ("hydrosmc.commands.campaign",
+                 "Monte Carlo / grid campaign over truth plants and controllers"),
 }
 
 

@@ -1,0 +1,154 @@
+"""A campaign's report: report.md, figures and summary.json in its results folder.
+
+Figures: the RMS error against each varied parameter (one panel each,
+colour = variant, crosses = not a success), a 2-D robustness map (success
+share over the first two varied parameters, binned), and the CDF of the RMS
+error per variant.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")            # files only, no display
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sim.campaign.spec import PARAMETERS, CampaignSpec  # noqa: E402
+from sim.campaign.summary import success  # noqa: E402
+
+LOG = logging.getLogger(__name__)
+MAP_BINS = 6
+
+
+def _varied(spec: CampaignSpec) -> list[str]:
+    return [n for n in spec.parameter_names if n in spec.vary or n in spec.grid]
+
+
+def plot_error_vs_parameters(spec: CampaignSpec, data: dict, path: Path) -> Path | None:
+    names = _varied(spec)
+    if not names:
+        return None
+    ok = success(spec, data)
+    fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3.0), squeeze=False,
+                             sharey=True)
+    rms = np.asarray(data["rms_error_m"], dtype=float) * 1e3
+    for ax, name in zip(axes[0], names, strict=True):
+        for variant in spec.variants:
+            mine = data["variant"] == variant
+            x = np.asarray(data[name], dtype=float)
+            line = ax.scatter(x[mine & ok], rms[mine & ok], s=8, label=variant)
+            ax.scatter(x[mine & ~ok], rms[mine & ~ok], s=14, marker="x",
+                       color=line.get_facecolor()[0])
+        ax.set_xlabel(f"{name} [{PARAMETERS[name][1]}]")
+        ax.set_yscale("log")
+        ax.grid(True, alpha=0.3)
+    axes[0][0].set_ylabel("RMS error [mm]")
+    axes[0][-1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_robustness_map(spec: CampaignSpec, data: dict, path: Path) -> Path | None:
+    names = _varied(spec)
+    if len(names) < 2:
+        return None
+    a, b = names[:2]
+    ok = success(spec, data)
+    fig, axes = plt.subplots(1, len(spec.variants), figsize=(3.6 * len(spec.variants), 3.2),
+                             squeeze=False)
+    x_all, y_all = (np.asarray(data[n], dtype=float) for n in (a, b))
+    x_edges = np.linspace(np.nanmin(x_all), np.nanmax(x_all) + 1e-12, MAP_BINS + 1)
+    y_edges = np.linspace(np.nanmin(y_all), np.nanmax(y_all) + 1e-12, MAP_BINS + 1)
+    for ax, variant in zip(axes[0], spec.variants, strict=True):
+        mine = data["variant"] == variant
+        total, _, _ = np.histogram2d(x_all[mine], y_all[mine], [x_edges, y_edges])
+        good, _, _ = np.histogram2d(x_all[mine & ok], y_all[mine & ok], [x_edges, y_edges])
+        share = np.where(total > 0, good / np.maximum(total, 1), np.nan)
+        image = ax.pcolormesh(x_edges, y_edges, share.T, vmin=0, vmax=1, cmap="RdYlGn")
+        ax.set_title(variant, fontsize=9)
+        ax.set_xlabel(a)
+        ax.set_ylabel(b)
+    fig.colorbar(image, ax=axes[0].tolist(), label="success share")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_rms_cdf(spec: CampaignSpec, data: dict, path: Path) -> Path:
+    fig, ax = plt.subplots(figsize=(4.5, 3.2))
+    for variant in spec.variants:
+        rms = np.sort(np.asarray(data["rms_error_m"], dtype=float)[data["variant"] == variant])
+        rms = rms[np.isfinite(rms)]
+        if len(rms):
+            ax.step(rms * 1e3, np.arange(1, len(rms) + 1) / len(rms), where="post",
+                    label=variant)
+    bound = spec.success.get("rms_error_m")
+    if isinstance(bound, float):
+        ax.axvline(bound * 1e3, color="k", linestyle=":", label="success bound")
+    ax.set_xscale("log")
+    ax.set_xlabel("RMS error [mm]")
+    ax.set_ylabel("share of runs")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _mm(value) -> str:
+    return "-" if value is None or not math.isfinite(value) else f"{value * 1e3:.3g}"
+
+
+def markdown(spec: CampaignSpec, summary: dict, figures: list[Path], command: str) -> str:
+    lines = [f"# Campaign {spec.title or spec.source}", "",
+             f"`{command}`: experiment `{spec.experiment}`, {summary['runs']} runs "
+             f"({summary['failed_runs']} failed to run), {summary['workers']} workers "
+             f"({summary['backend']}), {summary['wall_seconds']:.1f} s.", "",
+             "Success: " + ", ".join(f"{k} {'<=' if not isinstance(v, bool) else '=='} {v}"
+                                     for k, v in spec.success.items()), "",
+             "| variant | runs | success | " + " | ".join(spec.success) +
+             " | RMS p50 [mm] | RMS p95 [mm] | RMS max [mm] | saturation p95 |",
+             "|---|---:|---:|" + "---:|" * len(spec.success) + "---:|---:|---:|---:|"]
+    for variant, v in summary["variants"].items():
+        sat = v["saturation_fraction"]["p95"]
+        lines.append(
+            f"| {variant} | {v['runs']} | {v['success_rate']:.1%} | "
+            + " | ".join(f"{v['criteria'][k]:.1%}" for k in spec.success)
+            + f" | {_mm(v['rms_error_m']['p50'])} | {_mm(v['rms_error_m']['p95'])} | "
+              f"{_mm(v['rms_error_m']['max'])} | "
+              f"{'-' if sat is None else f'{sat:.3f}'} |")
+    for variant, v in summary["variants"].items():
+        lines += ["", f"## {variant}", "", "Sensitivity of the RMS error (Spearman's rho, "
+                  "ranked): " + ", ".join(f"{n} {r:+.2f}" for n, r in v["sensitivity_rms"].items()
+                                         if math.isfinite(r)), "", "Worst runs:", "",
+                  "| run | RMS [mm] | " + " | ".join(spec.parameter_names) + " | error |",
+                  "|---:|---:|" + "---:|" * len(spec.parameter_names) + "---|"]
+        for w in v["worst"]:
+            lines.append(f"| {w['run_id']} | {_mm(w['rms_error_m'])} | "
+                         + " | ".join(f"{w[n]:.4g}" for n in spec.parameter_names)
+                         + f" | {w['error'] or ''} |")
+    lines += ["", *[f"![{p.stem}]({p.name})" for p in figures], ""]
+    return "\n".join(lines)
+
+
+def write_report(spec: CampaignSpec, data: dict, summary: dict, out: Path,
+                 command: str) -> Path:
+    """report.md, summary.json and the figures in ``out``; the report's path."""
+    out = Path(out)
+    figures = [p for p in (
+        plot_error_vs_parameters(spec, data, out / "error_vs_parameters.png"),
+        plot_robustness_map(spec, data, out / "robustness_map.png"),
+        plot_rms_cdf(spec, data, out / "rms_cdf.png")) if p is not None]
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    report = out / "report.md"
+    report.write_text(markdown(spec, summary, figures, command), encoding="utf-8")
+    LOG.info("campaign report: %s", report)
+    return report
