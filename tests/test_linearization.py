@@ -263,3 +263,23 @@ def test_erratum_12b_printed_term_has_wrong_unit():
 
     assert unit_ratio(A_k * c_v * kappa * sp.sqrt(xi)) == 1            # L_g h_F in N/s
     assert unit_ratio(A_k * c_v * A_k * kappa * sp.sqrt(xi)) == m**2   # printed 2nd term
+
+
+def test_linear_filter_loop_is_stable_with_the_stiffness_residual_kept():
+    """Issue 14: the "+36.8 +- 123.6j" of the docs came from dropping K_h (v - v_hat)."""
+    from design import load_params
+    from design.analysis.linear_filter_loop import poles
+
+    params = load_params()                  # the paper's gains: k0 125, k_p 1.1054e4, k_v 175
+    dropped = poles(params, None)
+    unstable = dropped[dropped.real > 0]
+    np.testing.assert_allclose(sorted(unstable.imag), [-123.6, 123.6], atol=0.05)
+    np.testing.assert_allclose(unstable.real, 36.8, atol=0.05)
+    for x_p in np.linspace(0.02, params.stroke - 0.02, 12):   # every position of the stroke
+        assert poles(params, x_p).real.max() < 0
+    at_100mm = poles(params, 0.1)
+    fast = at_100mm[np.argmax(np.abs(at_100mm.imag))]
+    slow = at_100mm[np.argmin(np.abs(at_100mm))]
+    assert abs(fast.real + 77.5) < 0.5 and abs(abs(fast.imag) - 1032) < 1    # oil column
+    assert 1.2 < abs(slow) / (2 * np.pi) < 1.6                # the 1.2-1.6 Hz slow mode
+    assert 0.15 < -slow.real / abs(slow) < 0.25               # lightly damped
