@@ -378,7 +378,7 @@ class CLoop:
             reference=reference, load_reference=vector(inputs.load_reference, n, "load_reference"),
             noise=noise, quantize=bool(inputs.quantize), delay=bool(delay),
             theta=np.ascontiguousarray(self.plant.pieces.theta(truth)),
-            substeps=int(truth.substeps), durations=durations,
+            substeps=int(truth.substeps or 0), durations=durations,
             log_x=np.zeros((n, N_TRUTH)), log_meas=np.zeros((n, N_MEAS)),
             log_state=np.zeros((n, N_STATE)), log_out=np.zeros((n, len(OUT_COLUMNS))))
 

@@ -49,9 +49,11 @@ from codegen.manifest import MANIFEST_NAME, REPO_ROOT
 from design.controller import VARIANT_MODES
 from sim.c_loop import CLoop
 from sim.experiments import experiment_spec, loop_inputs, make_setup
+from sim.plant.integration import SCHEMES
 
 from . import harness as harness_lib
 from . import python_loops
+from .schemes import compare_schemes
 from .table import goals_and_notes, machine, operation_count
 
 LOG = logging.getLogger(__name__)
@@ -225,6 +227,10 @@ def run_bench(budget: Budget, quick: bool, build_dir: Path, controller_root: Pat
                     harness, loop_file, budget.callgrind_loop_samples, work,
                     "hydrosmc_truth_sample", "sim_" + plant.sensors.name())
 
+    LOG.info("truth plant schemes side by side: %s", ", ".join(SCHEMES))
+    truth_schemes = compare_schemes(setup, spec, modes, controller_dirs["double"], build_dir,
+                                    max(budget.loop_repeats // 2, 1))
+
     LOG.info("Python-side calls: %d rows x %d", budget.per_call_rows, budget.per_call_repeats)
     library = load_library(controller_dirs["double"], build_dir / "clib")
     rows = [(arrays.log_meas[k], arrays.reference[k], arrays.log_state[k], arrays.gains,
@@ -289,6 +295,7 @@ def run_bench(budget: Budget, quick: bool, build_dir: Path, controller_root: Pat
             "wall_seconds_min": min(walls), "wall_seconds": walls,
             "realtime_factor_best": budget.loop_seconds / min(walls)},
         "closed_loop_instructions_per_sample": loop_profile,
+        "truth_schemes": truth_schemes,
         "python_control_ratio": (pc_wall / python_seconds) / c_per_second,
         "python_control": {
             "simulated_seconds": python_seconds, "wall_seconds": pc_wall, "scaled": scaled,

@@ -15,6 +15,8 @@ import casadi as ca
 
 from codegen.manifest import CASADI_VERSION
 
+from .schemes import scheme_rows
+
 #: Speed goals of the benchmark (docs/benchmarks.md).
 STEP_GOAL_NS = 1000.0            #: controller step at most 1 us
 REALTIME_GOAL = 500.0            #: experiment 1 at least 500x faster than real time
@@ -227,6 +229,7 @@ def table_rows(result: dict) -> list[tuple[str, str, str]]:
          f">= 500x: {verdict('realtime_factor_ge_500')}"),
         ("closed loop wall time (C, median)",
          _fmt(result["closed_loop"]["wall_seconds_median"] * 1e3, " ms"), "<= 20 ms"),
+        *scheme_rows(result.get("truth_schemes")),
         ("python_control_ratio", _fmt(result["python_control_ratio"], "x"),
          f">= 50x: {verdict('python_control_ratio_ge_50')}"),
         ("python-control per sample", _fmt(pc["per_sample_us"], " us"), ""),

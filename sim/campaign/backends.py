@@ -111,7 +111,8 @@ def run_campaign(spec: CampaignSpec, out: Path, machine: str | Path | None = Non
 def _run_dask(job: Job, pending: list[int], store: ResultStore, progress: _Progress,
               scheduler) -> int:
     try:
-        from distributed import Client, as_completed as dask_completed
+        from distributed import Client
+        from distributed import as_completed as dask_completed
     except ImportError:
         raise CampaignError(f"--scheduler needs Dask: {INSTALL_HINT}") from None
     own = isinstance(scheduler, str)
@@ -124,7 +125,8 @@ def _run_dask(job: Job, pending: list[int], store: ResultStore, progress: _Progr
         if not pending:
             return workers
         client.run(warm, job)                 # every worker builds its context once
-        futures = [client.submit(run_batch, job, b, pure=False, key=f"campaign-{store.digest[:12]}-{b}")
+        prefix = f"campaign-{store.digest[:12]}"
+        futures = [client.submit(run_batch, job, b, pure=False, key=f"{prefix}-{b}")
                    for b in pending]
         batch_of = {f.key: b for f, b in zip(futures, pending, strict=True)}
         for future in dask_completed(futures):

@@ -27,7 +27,7 @@ from design.controller import VARIANT_MODES, law_gains, variant_law
 from design.hosm_observer import OBSERVER_ORDER
 
 from ..c_loop import CLoop
-from ..experiment_file import load_experiments
+from ..experiment_file import ExperimentSpec, load_experiments
 from ..experiments import loop_inputs, resolve_spec
 from ..metrics import all_finite, run_metrics
 from ..setup import Setup, make_setup
@@ -55,7 +55,7 @@ class Context:
     """A process's setup of a campaign: built once, then one loop call per run."""
 
     setup: Setup
-    experiment: object               #: sim.experiment_file.ExperimentSpec
+    experiment: ExperimentSpec
     loops: dict = field(default_factory=dict)
 
     def loop(self, law: str) -> CLoop:

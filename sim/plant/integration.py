@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -149,6 +150,10 @@ class _Envelope:
 
     def __init__(self, x, velocity=False, spool=False):
         self.velocity, self.spool = velocity, spool
+        # CasADi expressions (None where the bound is not tracked)
+        self.v_low: Any
+        self.s_low: Any
+        self.s_high: Any
         self.x_low = self.x_high = x[0]
         self.p_low, self.p_high = ca.fmin(x[2], x[3]), ca.fmax(x[2], x[3])
         self.v_low = ca.fabs(x[1]) if velocity else None
@@ -212,7 +217,9 @@ def build_pieces(truth: TruthParams, scheme: str) -> StepPieces:
     rhs = amplified_rhs_expr(sym, x, u_valve, f_ref)
     theta_rhs = registry.theta()
     full = ca.Function("truth_rhs_amplified", [x, u_valve, f_ref, theta_rhs], [rhs])
-    rk4_next = clamp_state(truth, rk4_step(full, x, (u_valve, f_ref, theta_rhs), h), f_ref)
+    step_length: Any = h          # a symbol: one substep function for any h
+    rk4_next = clamp_state(truth, rk4_step(full, x, (u_valve, f_ref, theta_rhs), step_length),
+                           f_ref)
     names_in = ["x_truth", "u_valve", "F_load_ref", "theta", "h"]
     if scheme == "rk4":
         theta = registry.theta()
@@ -271,7 +278,8 @@ def _coarse_sample(sym, rhs, transition, x0, u_valve, f_ref, top, band):
     envelope = _Envelope(x, velocity=True, spool=True)
     h = sym.sample_time / COARSE_STEPS
     for _ in range(COARSE_STEPS):
-        core, stages = x[:4], []
+        core = x[:4]
+        stages: list = []
         for node, row in zip(COARSE_C, COARSE_A, strict=True):
             y = core
             for j, a in enumerate(row):
@@ -318,6 +326,9 @@ def sample_function(pieces: StepPieces, truth: TruthParams) -> ca.Function:
     if pieces.scheme == "rk4":
         return ca.Function("truth_plant_step", [X, U, F], [full_fn(X, U, F)], *names)
 
+    if pieces.region_substep is None or pieces.coarse_sample is None \
+            or pieces.coarse_start is None:
+        raise ValueError(f"the {pieces.scheme} pieces lack the two-regime functions")
     fine, fine_ok = start, ca.MX(1)
     for _ in range(truth.substeps):
         fine, ok = pieces.region_substep(fine, u_valve, F, theta, h)

@@ -41,7 +41,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
-
 import numpy as np
 
 from .equations import N_TRUTH, sensor_expr, truth_rhs_expr

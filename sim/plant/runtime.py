@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import operator
 from dataclasses import replace
-from typing import Callable
+from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
@@ -210,6 +210,9 @@ def parametric_truth(truth: TruthParams, registry: Registry) -> TruthParams:
     def leaf(name: str) -> Parameter:
         return Parameter(env[name], lambda values: values[name], registry, name)
 
-    design = replace(truth.design, **{f: leaf(f"plant.{f}") for f in PLANT_FIELDS})
-    return replace(truth, design=design, **{f: leaf(f"truth.{f}") for f in TRUTH_FIELDS},
-                   **{f: 1.0 for f in FACTOR_FIELDS})
+    # Parameter stands in for the float fields on purpose (it behaves as one)
+    leaves: dict[str, Any] = {f: leaf(f"plant.{f}") for f in PLANT_FIELDS}
+    design = replace(truth.design, **leaves)
+    fields: dict[str, Any] = {f: leaf(f"truth.{f}") for f in TRUTH_FIELDS}
+    factors: dict[str, Any] = {f: 1.0 for f in FACTOR_FIELDS}
+    return replace(truth, design=design, **fields, **factors)
