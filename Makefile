@@ -11,7 +11,7 @@ PRECISION ?= double
 MACHINE ?=
 MACHINE_FLAG := $(if $(MACHINE),--machine $(MACHINE),)
 
-.PHONY: venv test test-fast lint codegen demo notebooks bench target fuzz clean
+.PHONY: venv test test-fast lint codegen demo notebooks bench target fuzz robustness clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -57,6 +57,27 @@ bench: venv
 # (needs gcc-arm-none-eabi, libnewlib-arm-none-eabi, qemu-system-arm)
 target: venv
 	$(PY) -m reports.bench.target
+
+# docs/robustness.md: the campaigns of campaigns/ and the friction identification
+# study; their reports in out/campaigns/, the figures the doc cites copied into
+# docs/figures/robustness/ (a finished campaign is not recomputed: rm -rf out/campaigns)
+ROBUSTNESS_FIGURES := docs/figures/robustness
+SERVO := out/machines/servo_press
+robustness: venv
+	$(HYDROSMC) campaign campaigns/paper_spread.toml --out out/campaigns/paper_spread
+	for c in friction_compensation_sine-squared friction_compensation_sinusoidal noise_valve_map; do \
+	  $(HYDROSMC) campaign campaigns/$$c.toml --out out/campaigns/$$c || exit 1; done
+	test -d $(SERVO) || $(HYDROSMC) machine new examples/servo_press/datasheet.toml --out $(SERVO)
+	$(HYDROSMC) codegen --machine $(SERVO)
+	$(HYDROSMC) campaign campaigns/servo_press_spread.toml --machine $(SERVO) \
+	  --out out/campaigns/servo_press_spread
+	$(PY) -m reports.friction_id_study --out out/friction_id_study --seconds 60
+	mkdir -p $(ROBUSTNESS_FIGURES)
+	for c in paper_spread servo_press_spread noise_valve_map friction_compensation_sine-squared; do \
+	  for f in error_vs_parameters robustness_map rms_cdf; do \
+	    test ! -f out/campaigns/$$c/$$f.png || cp out/campaigns/$$c/$$f.png $(ROBUSTNESS_FIGURES)/$$c-$$f.png; \
+	  done; done
+	cp out/friction_id_study/friction_id_drift.png $(ROBUSTNESS_FIGURES)/
 
 fuzz: venv
 	$(PY) -m pytest -q tests/fuzz

@@ -64,14 +64,25 @@ def plot_robustness_map(spec: CampaignSpec, data: dict, path: Path) -> Path | No
     fig, axes = plt.subplots(1, len(spec.variants), figsize=(3.6 * len(spec.variants), 3.2),
                              squeeze=False)
     x_all, y_all = (np.asarray(data[n], dtype=float) for n in (a, b))
-    x_edges = np.linspace(np.nanmin(x_all), np.nanmax(x_all) + 1e-12, MAP_BINS + 1)
-    y_edges = np.linspace(np.nanmin(y_all), np.nanmax(y_all) + 1e-12, MAP_BINS + 1)
+    categorical = a in spec.grid and b in spec.grid
+    if categorical:             # grid values: one cell each, equally spaced
+        x_values, y_values = np.array(spec.grid[a]), np.array(spec.grid[b])
+        x_all = np.searchsorted(np.sort(x_values), x_all).astype(float)
+        y_all = np.searchsorted(np.sort(y_values), y_all).astype(float)
+        x_edges = np.arange(len(x_values) + 1) - 0.5
+        y_edges = np.arange(len(y_values) + 1) - 0.5
+    else:
+        x_edges = np.linspace(np.nanmin(x_all), np.nanmax(x_all) + 1e-12, MAP_BINS + 1)
+        y_edges = np.linspace(np.nanmin(y_all), np.nanmax(y_all) + 1e-12, MAP_BINS + 1)
     for ax, variant in zip(axes[0], spec.variants, strict=True):
         mine = data["variant"] == variant
         total, _, _ = np.histogram2d(x_all[mine], y_all[mine], [x_edges, y_edges])
         good, _, _ = np.histogram2d(x_all[mine & ok], y_all[mine & ok], [x_edges, y_edges])
         share = np.where(total > 0, good / np.maximum(total, 1), np.nan)
         image = ax.pcolormesh(x_edges, y_edges, share.T, vmin=0, vmax=1, cmap="RdYlGn")
+        if categorical:
+            ax.set_xticks(range(len(x_values)), [f"{v:g}" for v in np.sort(x_values)])
+            ax.set_yticks(range(len(y_values)), [f"{v:g}" for v in np.sort(y_values)])
         ax.set_title(variant, fontsize=9)
         ax.set_xlabel(a)
         ax.set_ylabel(b)
@@ -111,7 +122,9 @@ def markdown(spec: CampaignSpec, summary: dict, figures: list[Path], command: st
     lines = [f"# Campaign {spec.title or spec.source}", "",
              f"`{command}`: experiment `{spec.experiment}`, {summary['runs']} runs "
              f"({summary['failed_runs']} failed to run), {summary['workers']} workers "
-             f"({summary['backend']}), {summary['wall_seconds']:.1f} s.", "",
+             f"({summary['backend']}), {summary['wall_seconds']:.1f} s this invocation "
+             f"({summary['skipped_batches']} batches were already done); the runs took "
+             f"{summary['compute_seconds']:.0f} core-seconds.", "",
              "Success: " + ", ".join(f"{k} {'<=' if not isinstance(v, bool) else '=='} {v}"
                                      for k, v in spec.success.items()), "",
              "| variant | runs | success | " + " | ".join(spec.success) +
@@ -135,6 +148,18 @@ def markdown(spec: CampaignSpec, summary: dict, figures: list[Path], command: st
             lines.append(f"| {w['run_id']} | {_mm(w['rms_error_m'])} | "
                          + " | ".join(f"{w[n]:.4g}" for n in spec.parameter_names)
                          + f" | {w['error'] or ''} |")
+    if spec.grid:
+        names = list(spec.grid)
+        lines += ["", "## Per grid point", "",
+                  "| variant | " + " | ".join(names) + " | runs | success | RMS p50 [mm] | "
+                  "RMS max [mm] | saturation p50 |",
+                  "|---|" + "---:|" * (len(names) + 5)]
+        for g in summary["grid"]:
+            sat = g["saturation_fraction"]["p50"]
+            lines.append(f"| {g['variant']} | " + " | ".join(f"{g[n]:g}" for n in names)
+                         + f" | {g['runs']} | {g['success_rate']:.0%} | "
+                           f"{_mm(g['rms_error_m']['p50'])} | {_mm(g['rms_error_m']['max'])} | "
+                           f"{'-' if sat is None else f'{sat:.3f}'} |")
     lines += ["", *[f"![{p.stem}]({p.name})" for p in figures], ""]
     return "\n".join(lines)
 

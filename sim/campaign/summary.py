@@ -95,5 +95,17 @@ def summarize(spec: CampaignSpec, data: dict) -> dict:
             "worst": worst,
             "sensitivity_rms": {n: sensitivity[n] for n in ranking},
         }
+    grid = []
+    for point, values in enumerate(spec.grid_points):
+        for variant in spec.variants:
+            mine = (data["grid_point"] == point) & (data["variant"] == variant)
+            rms = np.asarray(data["rms_error_m"], dtype=float)[mine]
+            grid.append({"variant": variant, **values, "runs": int(mine.sum()),
+                         "success_rate": float(ok[mine].mean()) if mine.any() else None,
+                         "rms_error_m": _percentiles(rms),
+                         "saturation_fraction": _percentiles(np.asarray(
+                             data["saturation_fraction"], dtype=float)[mine])})
     return {"runs": int(len(data["run_id"])), "failed_runs": int((data["error"] != "").sum()),
-            "variants": variants}
+            # the runs' own time on one core each, summed (whichever invocation ran them)
+            "compute_seconds": float(np.sum(np.asarray(data["run_seconds"], dtype=float))),
+            "variants": variants, "grid": grid}
