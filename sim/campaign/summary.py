@@ -3,7 +3,8 @@
 A run succeeds when it ran (no error) and meets every [success] entry of the
 file; each criterion is also reported on its own. The sensitivity of a
 metric to a parameter is Spearman's rank correlation over the runs of one
-variant (monotone, scale-free; |rho| ranks the parameters).
+variant (monotone, scale-free; |rho| ranks the parameters); for the sensor
+offsets it is taken of |offset|, since either sign moves the piston off.
 """
 from __future__ import annotations
 
@@ -58,6 +59,11 @@ def spearman(x: np.ndarray, y: np.ndarray) -> float:
     return float(np.corrcoef(_ranks(x[keep]), _ranks(y[keep]))[0, 1])
 
 
+def _magnitude(name: str, values: np.ndarray) -> np.ndarray:
+    """|offset| for the sensor offsets: the error grows with either sign."""
+    return np.abs(values) if "offset" in name else values
+
+
 def _percentiles(values: np.ndarray) -> dict:
     finite = values[np.isfinite(values)]
     if not len(finite):
@@ -82,7 +88,8 @@ def summarize(spec: CampaignSpec, data: dict) -> dict:
         worst = [{"run_id": int(ids[i]), "rms_error_m": float(rms[i]),
                   "error": str(data["error"][mine][i]),
                   **{n: float(data[n][mine][i]) for n in names}} for i in order]
-        sensitivity = {n: spearman(np.asarray(data[n], dtype=float)[mine], rms) for n in varied}
+        sensitivity = {n: spearman(_magnitude(n, np.asarray(data[n], dtype=float)[mine]), rms)
+                       for n in varied}
         ranking = sorted(sensitivity, key=lambda n: -abs(sensitivity[n])
                          if math.isfinite(sensitivity[n]) else 0.0)
         variants[variant] = {
