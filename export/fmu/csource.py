@@ -94,10 +94,13 @@ def controller_hooks(model: ModelVariables) -> str:
 
 
 def plant_hooks(model: ModelVariables, symbols: dict[str, str], n_truth: int,
-                truth_names) -> str:
+                truth_names, theta, substeps: int) -> str:
     """``fmu_model_plant.c``: the truth plant's step, sensors and rest state.
 
-    ``symbols`` maps ``step``/``sensors``/``equilibrium`` to the generated C symbols.
+    ``symbols`` maps ``step``/``sensors``/``equilibrium`` to the generated C symbols;
+    ``theta`` (the truth's run-time values, sim/plant/runtime.py) becomes a
+    read-only table and the step length ``tau / substeps`` is computed in C, as
+    the C loop computes it.
     """
     v = model.by_name()
     step_inputs, noise = model.groups["inputs"], model.groups["noise"]
@@ -107,7 +110,8 @@ def plant_hooks(model: ModelVariables, symbols: dict[str, str], n_truth: int,
     return Template((TEMPLATES / "plant.c.in").read_text(encoding="utf-8")).substitute(
         **symbols, x_p0=slot(v["x_p0"]), f_load0=slot(v["F_load0"]),
         u=slot(v[step_inputs[0]]), load=slot(v[step_inputs[1]]), n_truth=n_truth,
-        n_meas=len(noise),
+        n_meas=len(noise), n_theta=len(theta), substeps=substeps,
+        theta=", ".join(repr(float(t)) for t in theta) or "0.0",
         read_noise="\n".join(f"  noise[{i}] = {slot(v[n])};" for i, n in enumerate(noise)),
         write_outputs="\n".join(writes))
 

@@ -33,6 +33,7 @@ from sim.plant import (
     equilibrium_state,
     load_truth_params,
 )
+from sim.plant.integration import composed_step
 from sim.setup import check_c_matches
 
 from .csource import controller_hooks, plant_hooks, plant_private
@@ -88,12 +89,14 @@ def plant_spec(machine: str | Path | None = None) -> ModelSpec:
     equilibrium = ca.Function("truth_equilibrium", [x_p0, f_load0],
                               [ca.vertcat(*equilibrium_state(truth, x_p0, f_load0))],
                               ["x_p0", "F_load0"], ["x_truth"])
-    functions = (plant.step, plant.sensors, equilibrium)
+    # one plain SX unit of the step: the C loop's pieces, theta and h as inputs
+    step = composed_step(plant.pieces, plant.truth)
+    functions = (step, plant.sensors, equilibrium)
     sources = {n: c for n, c in emit_sources(functions, "double", PLANT_PREFIX).items()
                if n.endswith((".c", ".h"))}
     symbols = {key: PLANT_PREFIX + f.name()
                for key, f in zip(("step", "sensors", "equilibrium"), functions, strict=True)}
-    variables = plant_variables(params, truth, plant.step.name_in()[1:],
+    variables = plant_variables(params, truth, step.name_in()[1:3],
                                 plant.sensors.name_in()[1])
     c_file = Path(next(n for n in sources if n.endswith(".c")))
     return ModelSpec(
@@ -104,6 +107,7 @@ def plant_spec(machine: str | Path | None = None) -> ModelSpec:
                      f"each {truth.sample_time!r} s sample"),
         sample_time=truth.sample_time, variables=variables, sources=sources,
         source_flags=(*unit_flags(c_file, "double"), *SIMULATION_FLAGS),
-        hooks=plant_hooks(variables, symbols, N_TRUTH, TRUTH_STATE_NAMES),
+        hooks=plant_hooks(variables, symbols, N_TRUTH, TRUTH_STATE_NAMES, plant.theta,
+                          int(plant.truth.substeps or 0)),
         private=plant_private(tuple(symbols.values()), N_TRUTH),
         includes=tuple(f"{symbol}.h" for symbol in symbols.values()))

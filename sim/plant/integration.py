@@ -356,3 +356,26 @@ def sample_function(pieces: StepPieces, truth: TruthParams) -> ca.Function:
     choose = ca.Function.conditional("choose_scheme", [rk4_region], try_coarse)
     return ca.Function("truth_plant_step", [X, U, F], [choose(starts_fn(X, U, F), X, U, F)],
                        *names)
+
+
+
+def composed_step(pieces: StepPieces, truth: TruthParams) -> ca.Function:
+    """``truth_plant_step(x, u, F_load_ref, theta, h) -> x_next``: rk4's sample as one SX unit.
+
+    For a consumer that needs one plain unit (the plant FMU, export/fmu): the
+    C loop's pieces composed symbolically, theta and h still inputs, so the C
+    performs the same operations on the same doubles as the loop's
+    ``hydrosmc_truth_sample`` (tests/test_export_fmu.py holds the FMU equal to
+    the C loop bit for bit). ``truth`` gives the substeps.
+    """
+    if pieces.scheme != "rk4":
+        raise ValueError(f"one SX step exists for the rk4 scheme only, not {pieces.scheme!r}")
+    if truth.substeps is None:
+        raise ValueError("the truth's substeps must be resolved (sim.plant.stiffness)")
+    x, u, f_ref = ca.SX.sym("x_truth", N_TRUTH), ca.SX.sym("u"), ca.SX.sym("F_load_ref")
+    theta, h = ca.SX.sym("theta", pieces.theta_size), ca.SX.sym("h")
+    state, u_valve = pieces.start(x, u, f_ref)
+    for _ in range(truth.substeps):
+        state = pieces.rk4_substep(state, u_valve, f_ref, theta, h)
+    return ca.Function("truth_plant_step", [x, u, f_ref, theta, h], [state],
+                       ["x_truth", "u", "F_load_ref", "theta", "h"], ["x_next"])
