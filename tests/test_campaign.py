@@ -162,3 +162,16 @@ def test_spearman_ranks():
     assert spearman(x, x ** 3) == pytest.approx(1.0)      # monotone: exactly 1 up to rounding
     assert spearman(x, -x) == pytest.approx(-1.0)
     assert math.isnan(spearman(x, np.ones(10)))
+
+
+def test_a_load_bandwidth_grid_builds_its_own_loop_once(tmp_path):
+    """T_L is part of the plant's structure: another value runs on its own library."""
+    spec = parse_campaign({"experiment": "sine-squared", "runs": 1, "seed": 4,
+                           "grid": {"load_time_constant_s": [0.02]},
+                           "success": {"rms_error_m": 0.003}}, "lag.toml")
+    result = run_campaign(spec, tmp_path, workers=1)
+    table = _table(result.store)
+    assert table["error"] == [""] and table["load_time_constant_s"] == [0.02]
+    ctx = context(Job(spec))
+    lags = {key[1] for key in ctx.loops}
+    assert {ctx.setup.truth.load_time_constant, 0.02} <= lags

@@ -30,6 +30,7 @@ from ..c_loop import CLoop
 from ..experiment_file import ExperimentSpec, load_experiments
 from ..experiments import loop_inputs, resolve_spec
 from ..metrics import all_finite, run_metrics
+from ..plant import TruthParams, build_truth_plant
 from ..setup import Setup, make_setup
 from .spec import BOUNDED_METRICS, PARAMETERS, CampaignSpec
 
@@ -58,10 +59,21 @@ class Context:
     experiment: ExperimentSpec
     loops: dict = field(default_factory=dict)
 
-    def loop(self, law: str) -> CLoop:
-        if law not in self.loops:
-            self.loops[law] = self.setup._loop(law)
-        return self.loops[law]
+    def loop(self, law: str, truth: TruthParams | None = None) -> CLoop:
+        """The C loop of ``law`` for ``truth``'s structure (default the setup's).
+
+        A load cylinder of another time constant is another structure: its own
+        library, built once per process (sim.c_loop.CLoop.check_structure).
+        """
+        lag = self.setup.truth.load_time_constant if truth is None else truth.load_time_constant
+        key = (law, lag)
+        if key not in self.loops:
+            if lag == self.setup.truth.load_time_constant:
+                self.loops[key] = self.setup._loop(law)
+            else:
+                plant = build_truth_plant(self.setup.truth.with_overrides(load_time_constant=lag))
+                self.loops[key] = CLoop.build(plant, self.setup.c_source, function=law)
+        return self.loops[key]
 
 
 def context(job: Job) -> Context:
@@ -110,7 +122,8 @@ def _truth(setup: Setup, values: dict):
              "valve_damping_factor": "valve_damping_factor",
              "sensor_noise_factor": "sensor_noise_factor",
              "static_to_coulomb_ratio": "static_to_coulomb_ratio",
-             "stribeck_velocity": "stribeck_velocity"}
+             "stribeck_velocity": "stribeck_velocity",
+             "load_time_constant_s": "load_time_constant"}
     for name, attribute in names.items():
         if name in values:
             changes[attribute] = values[name]
@@ -164,7 +177,7 @@ def run_one(job: Job, run: int) -> dict:
     try:
         truth = _truth(setup, values)
         law, gains, modes = _gains_and_modes(setup, variant, values)
-        loop = ctx.loop(law)
+        loop = ctx.loop(law, truth)
         truth = loop.check_structure(truth)
         substeps = int(truth.substeps or 0)
         inputs = loop_inputs(setup, experiment, gains, modes)

@@ -49,6 +49,8 @@ PARAMETERS: dict[str, tuple[str, str, str]] = {
     "sensor_noise_factor": ("truth", "-", "transducer noise, truth / design"),
     "static_to_coulomb_ratio": ("truth", "-", "Stribeck: F_s / F_c0"),
     "stribeck_velocity": ("truth", "m/s", "Stribeck velocity v_s"),
+    "load_time_constant_s": ("truth", "s", "load cylinder's force-loop time constant T_L "
+                             "(0: ideal source); each value builds its own C loop once"),
     "leakage_factor": ("design", "-", "internal leakage, truth / design"),
     "dead_volume_factor": ("design", "-", "both dead volumes, truth / design"),
     "load_amplitude_factor": ("input", "-", "the experiment's load force, scaled"),
