@@ -175,3 +175,21 @@ def test_a_load_bandwidth_grid_builds_its_own_loop_once(tmp_path):
     ctx = context(Job(spec))
     lags = {key[1] for key in ctx.loops}
     assert {ctx.setup.truth.load_time_constant, 0.02} <= lags
+
+
+def test_every_campaign_file_of_the_docs_parses():
+    """campaigns/*.toml (docs/robustness.md runs them) and the issue's minimal file."""
+    from pathlib import Path
+
+    from sim.campaign import load_campaign
+
+    folder = Path(__file__).resolve().parents[1] / "campaigns"
+    files = sorted(folder.glob("*.toml"))
+    assert {p.name for p in files} >= {"minimal.toml", "paper_spread.toml"}
+    for path in files:
+        assert load_campaign(path).total_runs >= 1
+    minimal = load_campaign(folder / "minimal.toml")
+    assert minimal.runs == 40 and minimal.total_runs == 40 and minimal.variants == ("proposed",)
+    assert minimal.success == {"rms_error_m": 0.003, "saturation_fraction": 0.10}
+    paper = load_campaign(folder / "paper_spread.toml")
+    assert paper.runs >= 1000            # the acceptance campaign: 1000 plants
