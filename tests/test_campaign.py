@@ -59,6 +59,11 @@ def test_cli_refuses_a_bad_file_with_one_line(tmp_path, caplog):
     assert cli.main(["campaign", str(bad), "--out", str(tmp_path / "out")]) == 1
     assert f"{bad}: vary.mass: unknown parameter" in caplog.text
     assert not (tmp_path / "out").exists()          # nothing half-written
+    bad.write_text('experiment = "no-such-run"\n')
+    caplog.clear()
+    assert cli.main(["campaign", str(bad), "--out", str(tmp_path / "out")]) == 1
+    assert f"{bad}: experiment: unknown experiment 'no-such-run'" in caplog.text
+    assert not (tmp_path / "out").exists()
 
 
 def test_runs_are_indexed_and_seeded_independently_of_order(spec):

@@ -32,7 +32,7 @@ from ..experiments import loop_inputs, resolve_spec
 from ..metrics import all_finite, run_metrics
 from ..plant import TruthParams, build_truth_plant
 from ..setup import Setup, make_setup
-from .spec import BOUNDED_METRICS, PARAMETERS, CampaignSpec
+from .spec import BOUNDED_METRICS, PARAMETERS, CampaignError, CampaignSpec
 
 LOG = logging.getLogger(__name__)
 
@@ -82,11 +82,14 @@ def context(job: Job) -> Context:
     if key not in _CONTEXTS:
         setup = make_setup(machine=job.machine) if job.machine else make_setup()
         name = job.spec.experiment
-        if setup.machine_folder is not None:
-            specs = load_experiments(setup.machine_folder.experiments)
-            experiment = resolve_spec(setup, specs[name] if name in specs else name, "load")
-        else:
-            experiment = resolve_spec(setup, name, "load")
+        try:
+            if setup.machine_folder is not None:
+                specs = load_experiments(setup.machine_folder.experiments)
+                experiment = resolve_spec(setup, specs[name] if name in specs else name, "load")
+            else:
+                experiment = resolve_spec(setup, name, "load")
+        except KeyError as exc:
+            raise CampaignError(f"{job.spec.source}: experiment: {exc.args[0]}") from None
         ctx = Context(setup, experiment)
         for variant in job.spec.variants:
             ctx.loop(variant_law(variant))
