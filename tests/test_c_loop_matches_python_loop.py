@@ -180,3 +180,26 @@ def test_library_exports_the_truth_plant_functions(setup, c_loop):
     # the same pieces compiled vs CasADi's VM: identical doubles
     np.testing.assert_array_equal(c_step(x0, 0.3, 150.0),
                                   np.asarray(step(x0, 0.3, 150.0)).ravel())
+
+
+def test_two_regime_c_sample_equals_the_python_step(setup, controller_dir, tmp_path):
+    """hydrosmc_truth_sample's branch choice (coarse / region RK4 / full RK4) in C
+    gives the doubles of the composed Python step, on the states of a move."""
+    from sim.plant import build_truth_plant
+
+    plant = build_truth_plant(setup.truth.with_overrides(scheme="two-regime"))
+    loop = CLoop.build(plant, controller_dir, build_root=tmp_path)
+    inputs = experiment_1(setup, CROSS_CHECK_SECONDS)
+    arrays = loop.prepare(inputs)
+    loop.run_arrays(arrays)
+    c_step, _ = loop.truth_functions()
+    applied = arrays.log_out[:, OUT_COLUMNS.index("u_applied")]
+    coarse = 0
+    pieces, theta = plant.pieces, plant.theta
+    for k in range(1500, 3500, 10):          # the move: the coarse branch is taken
+        x, u, load = arrays.log_x[k], applied[k], arrays.load_reference[k]
+        np.testing.assert_array_equal(c_step(x, u, load),
+                                      np.asarray(plant.step(x, u, load)).ravel())
+        start, u_valve = pieces.start(x, u, load)
+        coarse += bool(pieces.coarse_start(start, u_valve, load, theta))
+    assert coarse > 20                        # both branches were compared
