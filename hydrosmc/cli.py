@@ -28,6 +28,8 @@ LOG = logging.getLogger(__name__)
 # name -> (module, one-line help)
 COMMANDS = {
     "machine": ("hydrosmc.commands.machine", "a machine folder from a datasheet"),
+    "design": ("hydrosmc.commands.design",
+               "design a machine's gains and analyse its sampled loop"),
     "codegen": ("hydrosmc.commands.codegen",
                 "generate the PLC-style C controller into generated_c/"),
     "sim": ("hydrosmc.commands.sim", "simulate an experiment on the truth plant"),
@@ -36,6 +38,8 @@ COMMANDS = {
                   "execute the derivation notebooks and render HTML"),
     "bench": ("hydrosmc.commands.bench", "benchmark the controller step and the closed loop"),
     "export": ("hydrosmc.commands.export", "the controller as an FMU or as Structured Text"),
+    "campaign": ("hydrosmc.commands.campaign",
+                 "Monte Carlo / grid campaign over truth plants and controllers"),
 }
 
 
