@@ -47,8 +47,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .equations import N_TRUTH, sensor_expr, truth_rhs_expr
-from .integration import StepPieces, build_pieces, sample_function
+from design.discretization import rk4_step
+
+from .equations import N_TRUTH, amplified_rhs_expr, sensor_expr, truth_rhs_expr, valve_amplifier
+from .integration import StepPieces, build_pieces, clamp_state, sample_function
 from .parameters import TruthParams
 from .stiffness import resolve_substeps
 
@@ -152,9 +154,9 @@ def build_actuated_step(truth: TruthParams) -> ca.Function:
     held = ca.Function("truth_rhs_actuated", [x, u_valve, f_ref, opening, free],
                        [amplified_rhs_expr(truth, x, u_valve, f_ref, opening, free)])
     inputs = (valve_amplifier(u), f_ref, ca.fmin(ca.fmax(opening, 0), 1), free)
-    x_next = _clamp_state(truth, x, f_ref)
+    x_next = clamp_state(truth, x, f_ref)
     for _ in range(substeps):
-        x_next = _clamp_state(truth, rk4_step(held, x_next, inputs, truth.substep), f_ref)
+        x_next = clamp_state(truth, rk4_step(held, x_next, inputs, truth.substep), f_ref)
     return ca.Function("truth_plant_actuated_step", [x, u, f_ref, opening, free], [x_next],
                        ["x_truth", "u", "F_load_ref", "shutoff_opening", "spool_free"],
                        ["x_next"])
