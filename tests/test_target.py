@@ -19,7 +19,7 @@ import pytest
 from cbuild import target as tgt
 from codegen.plcshape import FP_PRAGMA
 from codegen.project import default_out_dir
-from codegen.safety import RECOVERY_SAMPLES
+from codegen.safety import RECOVERY_SAMPLES, STATUS_BITS
 from reports.bench import target as bench_target
 from support.codegen import PRECISIONS
 
@@ -98,7 +98,10 @@ def test_the_replay_exercises_the_guards(hosts):
     bits = 0
     for status in faults["status"]:
         bits |= int(status)
-    assert bin(bits & 0x3F00).count("1") >= 4        # sensor bits 8..13: >= 4 kinds
+    # the sensor and model fault bits 8..15 (issue 12's layout: MASS_BALANCE_B is
+    # 15), RECOVERING (14) aside: >= 4 kinds
+    sensor_faults = 0xFF00 & ~(1 << STATUS_BITS["RECOVERING"][0])
+    assert bin(bits & sensor_faults).count("1") >= 4
 
 
 def test_m4f_float_step_within_the_instruction_budget(measured):
