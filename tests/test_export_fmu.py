@@ -40,7 +40,11 @@ from sim.c_loop import sensor_noise
 from sim.closed_loop import run_closed_loop, sample_times
 from sim.controllers import WrapperController
 from sim.experiments import experiment_spec, loop_inputs, run_friction_id
-from sim.friction_id import identification_observer_gains, identifier_gains
+from sim.friction_id import (
+    identification_observer_gains,
+    identifier_gains,
+    measured_hydraulic_force,
+)
 from sim.metrics import run_metrics
 from sim.setup import make_setup
 
@@ -338,20 +342,43 @@ def _identification_signals(inputs, log, identify):
     return signals
 
 
-# The simulator's identification run is the raw law and estimator; the FMU's
-# goes through the issue-12 wrapper, whose start-up hold (u = 0, observer
-# restarted at the reading for the recovery samples) makes it another run. A
-# reference run through the same wrapper is open work; strict, so the marker
-# goes once the two agree again.
-@pytest.mark.xfail(strict=True, reason="the simulator's identification run does not go "
-                   "through the wrapper's start-up hold")
+def _identification_through_the_wrapper(setup, c_library, inputs, log, identify,
+                                        estimator) -> dict:
+    """The identification composed in Python from the generated C through ctypes:
+    ``hydrosmc_step`` (with its start-up hold and guards) and ``friction_id_step``,
+    the friction gains set to the running estimates clipped at zero while
+    ``identify`` is true and back to ``inputs.gains`` after it."""
+    ctl = c_library.controller(inputs.gains, x_p0=float(inputs.x0[0]))
+    step = setup.generated("friction_id_step")
+    state = np.zeros(3)
+    n = len(inputs.time)
+    out = {"u": np.zeros(n), "history": np.zeros((n, 2))}
+    for k in range(n):
+        if identify[k]:
+            gains = np.array(inputs.gains)
+            gains[3], gains[4] = max(state[1], 0.0), max(state[2], 0.0)
+            ctl.set_params(gains)
+        elif k > 0 and identify[k - 1]:
+            ctl.set_params(inputs.gains)
+        _, result = ctl.step(log.meas[k], log.reference[k], inputs.modes, cycle=k + 1)
+        out["u"][k] = result["u"]
+        if identify[k]:
+            force = float(measured_hydraulic_force(setup.params, log.meas[k]))
+            state = np.asarray(step(state, result["v_hat"], force, estimator),
+                               dtype=float).ravel()
+        out["history"][k] = state[1:3]
+    return out
+
+
 @pytest.mark.parametrize("fmi", [3, 2])
 def test_the_controller_fmu_identifies_friction_as_the_simulator_does(
-        fmus, identification_run, fmi):
-    """On the recorded readings of the identification run, the FMU's estimator
-    (the generated friction_id_step behind the same wrapper) gives the run's
-    (nu_hat, F_c0_hat) and valve command bit for bit; with identify_friction
-    false from 3 s on the estimates hold."""
+        fmus, identification_run, c_libraries, fmi):
+    """On the recorded readings of the simulator's identification run, the FMU
+    (wrapper and generated friction_id_step behind the FMI glue) gives, bit for
+    bit, the same generated functions composed through ctypes; with
+    identify_friction false from 3 s on the estimates hold. The simulator's run
+    is the raw law without the wrapper's start-up hold; its estimates at 3 s
+    agree to 1 %."""
     setup, inputs, result = identification_run
     log = result.log
     n = len(inputs.time)
@@ -368,11 +395,16 @@ def test_the_controller_fmu_identifies_friction_as_the_simulator_does(
         input=_identification_signals(inputs, log, identify), start_values=start,
         output=["u", "nu_hat", "F_c0_hat", "status"], output_interval=setup.params.sample_time,
         fmi_type="CoSimulation")
+    expected = _identification_through_the_wrapper(setup, c_libraries["double"], inputs, log,
+                                                   identify, estimator)
     for column, name in enumerate(("nu_hat", "F_c0_hat")):
-        assert np.array_equal(_bits(run[name][1:stop_at + 1]),
-                              _bits(result.history[:stop_at, column])), name
+        assert np.array_equal(_bits(run[name][1:]), _bits(expected["history"][:, column])), name
         held = np.asarray(run[name][stop_at + 1:])
         assert np.all(held == run[name][stop_at]), name
-    assert np.array_equal(_bits(run["u"][1:stop_at + 1]), _bits(log.u[:stop_at]))
-    assert result.history[stop_at - 1, 0] > 0 and result.history[stop_at - 1, 1] > 0
+    assert np.array_equal(_bits(run["u"][1:]), _bits(expected["u"]))
+    identified = expected["history"][stop_at - 1]
+    assert np.all(identified > 0)
+    # the wrapper's start-up hold delays the adaptation by its recovery samples
+    # only (0.35 % and 0.11 % apart at 3 s): 1 % says "the same identification"
+    assert np.allclose(identified, result.history[stop_at - 1], rtol=0.01)
     assert not np.any(np.asarray(run["status"]) & 0x00FF0000)   # no parameter refused
