@@ -292,15 +292,17 @@ def render_source(step: ca.Function, initial_state: ca.Function, default_gains,
             expression = f"HYDROSMC_MAX({expression}, {symbol}_SZ_{kind})"
         return expression
 
-    locals_ = [f"  casadi_real {name}[{len(names)}];" for name, (_, names) in STEP_INPUTS.items()]
+    # the reference acted on (hydrosmc_reference) is already an array: passed as it is
+    locals_ = [f"  casadi_real {name}[{len(names)}];" for name, (_, names) in STEP_INPUTS.items()
+               if name != "ref"]
     locals_.append(f"  casadi_real {STATE_OUTPUT}[{n_state}];")
     pack = []
     one, zero = c_literal(1.0, precision), c_literal(0.0, precision)
     for name, (source, names) in STEP_INPUTS.items():
         for index, element in enumerate(names):
-            if name == "ref":           # the reference acted on (hydrosmc_reference)
-                pack.append(f"  {name}[{index}] = reference[{index}];")
-            elif source == "input":
+            if name == "ref":           # bound as it is (below)
+                continue
+            if source == "input":
                 pack.append(f"  {name}[{index}] = input->{element};")
             elif source == "flags":
                 pack.append(f"  {name}[{index}] = (input->{element} != 0) ? {one} : {zero};")
@@ -308,7 +310,8 @@ def render_source(step: ca.Function, initial_state: ca.Function, default_gains,
                 pack.append(f"  {name}[{index}] = ctl->state.{element};")
             else:
                 pack.append(f"  {name}[{index}] = ctl->params.{element};")
-    bind = [f"  arg[{i}] = {name};" for i, name in enumerate(STEP_INPUTS)]
+    bind = [f"  arg[{i}] = {'reference' if name == 'ref' else name};"
+            for i, name in enumerate(STEP_INPUTS)]
     for index, name in enumerate(step.name_out()):
         target = STATE_OUTPUT if name == STATE_OUTPUT else f"&output->{name}"
         bind.append(f"  res[{index}] = {target};")

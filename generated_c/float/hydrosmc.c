@@ -304,8 +304,10 @@ static uint32_t hydrosmc_monitor(hydrosmc_controller *ctl, hydrosmc_real x_p, hy
     drop_A = HYDROSMC_SUPPLY_PRESSURE - mean_A;
     drop_B = mean_B - HYDROSMC_TANK_PRESSURE;
   }
-  root_A = sqrtf((drop_A > HYDROSMC_ZERO) ? drop_A : HYDROSMC_ZERO);
-  root_B = sqrtf((drop_B > HYDROSMC_ZERO) ? drop_B : HYDROSMC_ZERO);
+  /* The argument is +0 or positive, so the |.| changes no bit; it tells the
+   * compiler the root cannot fail (no errno test and library call left). */
+  root_A = sqrtf(hydrosmc_abs((drop_A > HYDROSMC_ZERO) ? drop_A : HYDROSMC_ZERO));
+  root_B = sqrtf(hydrosmc_abs((drop_B > HYDROSMC_ZERO) ? drop_B : HYDROSMC_ZERO));
   f_A = HYDROSMC_FLOW_GAIN_A * opening * root_A;
   f_B = -HYDROSMC_FLOW_GAIN_B * opening * root_B;
   e_A = (dx + c_A) - f_A;
@@ -369,8 +371,10 @@ static uint32_t hydrosmc_monitor(hydrosmc_controller *ctl, hydrosmc_real x_p, hy
 static uint32_t hydrosmc_model_faults(hydrosmc_controller *ctl, const hydrosmc_input *input,
                                       int bridge) {
   uint32_t faults = 0u;
-  const hydrosmc_real samples = (bridge != 0) ? HYDROSMC_TWO : HYDROSMC_ONE;
-  if (!(hydrosmc_abs(input->x_p - ctl->last_x_p) <= (samples * HYDROSMC_JUMP_BOUND))) {
+  /* the bound of one or two samples, folded at compile time (2 J and 1 J are exact) */
+  const hydrosmc_real bound = (bridge != 0) ? (HYDROSMC_TWO * HYDROSMC_JUMP_BOUND)
+                                            : HYDROSMC_JUMP_BOUND;
+  if (!(hydrosmc_abs(input->x_p - ctl->last_x_p) <= bound)) {
     faults |= HYDROSMC_STATUS_POSITION_JUMP;
   }
   if (bridge != 0) {
@@ -628,7 +632,7 @@ static int32_t hydrosmc_fault(hydrosmc_controller *ctl, hydrosmc_output *output,
 static uint32_t hydrosmc_info_status(const hydrosmc_input *input, const hydrosmc_output *output) {
   uint32_t status = 0u;
   const hydrosmc_real force = hydrosmc_hydraulic_force(input->p_A, input->p_B);
-  if (!((output->u_unsat >= -HYDROSMC_ONE) && (output->u_unsat <= HYDROSMC_ONE))) {
+  if (!(hydrosmc_abs(output->u_unsat) <= HYDROSMC_ONE)) {   /* |.| exact: -1 <= u <= 1 */
     status |= HYDROSMC_STATUS_SATURATED;
   }
   if ((hydrosmc_pushing_at_limit(force) != 0) || (hydrosmc_pulling_at_limit(force) != 0)) {
@@ -681,7 +685,6 @@ static uint32_t hydrosmc_evaluate(hydrosmc_controller *ctl, const hydrosmc_input
   casadi_int iw[HYDROSMC_SZ_IW];
   casadi_real w[HYDROSMC_SZ_W];
   casadi_real meas[3];
-  casadi_real ref[3];
   casadi_real state[6];
   casadi_real gains[9];
   casadi_real modes[3];
@@ -689,9 +692,6 @@ static uint32_t hydrosmc_evaluate(hydrosmc_controller *ctl, const hydrosmc_input
   meas[0] = input->x_p;
   meas[1] = input->p_A;
   meas[2] = input->p_B;
-  ref[0] = reference[0];
-  ref[1] = reference[1];
-  ref[2] = reference[2];
   state[0] = ctl->state.z0;
   state[1] = ctl->state.z1;
   state[2] = ctl->state.z2;
@@ -711,7 +711,7 @@ static uint32_t hydrosmc_evaluate(hydrosmc_controller *ctl, const hydrosmc_input
   modes[1] = (input->friction_compensation != 0) ? 1.0f : 0.0f;
   modes[2] = (input->velocity_from_filter != 0) ? 1.0f : 0.0f;
   arg[0] = meas;
-  arg[1] = ref;
+  arg[1] = reference;
   arg[2] = state;
   arg[3] = gains;
   arg[4] = modes;
