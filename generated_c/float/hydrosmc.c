@@ -63,7 +63,7 @@ static uint32_t hydrosmc_params_word(const unsigned char *bytes, uint32_t index)
 }
 
 /* Written out word by word (the loop it replaces was not unrolled at -O2). */
-static uint32_t hydrosmc_params_checksum(const hydrosmc_params *params) {
+static inline uint32_t hydrosmc_params_checksum(const hydrosmc_params *params) {
   const unsigned char *bytes = (const unsigned char *) params;
   uint32_t sum = HYDROSMC_FNV_OFFSET;
   sum = (sum ^ hydrosmc_params_word(bytes, 0u)) * HYDROSMC_FNV_PRIME;
@@ -212,7 +212,7 @@ static uint32_t hydrosmc_reference(hydrosmc_controller *ctl, const hydrosmc_inpu
       && ((hydrosmc_abs(x_d - ctl->last_x_d) <= HYDROSMC_JUMP_BOUND)
           || !(ctl->last_x_d < HYDROSMC_NO_READING));
   uint32_t status = 0u;
-  ctl->last_x_d = isfinite(x_d) ? x_d : HYDROSMC_NO_READING;
+  ctl->last_x_d = (valid || isfinite(x_d)) ? x_d : HYDROSMC_NO_READING;   /* valid: finite */
   if (ctl->ref_holding != 0u) {
     if (valid && (hydrosmc_abs(x_d - ctl->ref_hold) <= HYDROSMC_JUMP_BOUND)) {
       ctl->ref_holding = 0u;
@@ -377,12 +377,22 @@ static uint32_t hydrosmc_model_faults(hydrosmc_controller *ctl, const hydrosmc_i
   if (!(hydrosmc_abs(input->x_p - ctl->last_x_p) <= bound)) {
     faults |= HYDROSMC_STATUS_POSITION_JUMP;
   }
-  if (bridge != 0) {
-    faults |= hydrosmc_monitor(ctl, 0.5f * (ctl->last_x_p + input->x_p),
-                               0.5f * (ctl->last_p_A + input->p_A),
-                               0.5f * (ctl->last_p_B + input->p_B));
+  /* One call site in a loop (the missed sample's half first, then this one),
+   * so the compiler inlines the monitor into the step: no call, no register
+   * saves on the normal path. */
+  uint32_t left = (bridge != 0) ? 2u : 1u;
+  while (left > 0u) {
+    hydrosmc_real x_p = input->x_p;
+    hydrosmc_real p_A = input->p_A;
+    hydrosmc_real p_B = input->p_B;
+    if (left == 2u) {
+      x_p = 0.5f * (ctl->last_x_p + x_p);
+      p_A = 0.5f * (ctl->last_p_A + p_A);
+      p_B = 0.5f * (ctl->last_p_B + p_B);
+    }
+    faults |= hydrosmc_monitor(ctl, x_p, p_A, p_B);
+    left -= 1u;
   }
-  faults |= hydrosmc_monitor(ctl, input->x_p, input->p_A, input->p_B);
   return faults;
 }
 
@@ -593,8 +603,8 @@ static uint32_t hydrosmc_memory_faults(hydrosmc_controller *ctl, int *failed) {
   uint32_t fault = 0u;
   if (!((hydrosmc_state_valid(&ctl->state) != 0) && isfinite(hydrosmc_bookkeeping_sum(ctl))
         && (hydrosmc_abs(ctl->last_u) <= HYDROSMC_ONE)
-        && (ctl->valid_samples <= HYDROSMC_RECOVERY_SAMPLES) && (ctl->recovering <= 1u)
-        && (ctl->cycle_known <= 1u) && (ctl->ref_holding <= 1u)
+        && (ctl->valid_samples <= HYDROSMC_RECOVERY_SAMPLES)
+        && ((ctl->recovering | ctl->cycle_known | ctl->ref_holding) <= 1u)   /* each 0 or 1 */
         && (ctl->bridge_gap <= HYDROSMC_BRIDGE_SPACING))) {
     fault = HYDROSMC_STATUS_MEMORY;
     if (hydrosmc_initial_state(&ctl->state, HYDROSMC_SOFT_MIN) != 0) {
@@ -750,17 +760,15 @@ static uint32_t hydrosmc_evaluate(hydrosmc_controller *ctl, const hydrosmc_input
   return 0u;
 }
 
-/* The controller over a bridged missed cycle: one step on the readings
- * interpolated to the missed sample (its outputs are not sent: the valve held
- * the previous command), so the observer integrates over the elapsed time. */
-static uint32_t hydrosmc_bridge(hydrosmc_controller *ctl, const hydrosmc_input *input,
-                                const hydrosmc_real *reference, int *limited) {
-  hydrosmc_input missed = *input;
-  hydrosmc_output discarded;
-  missed.x_p = 0.5f * (ctl->last_x_p + input->x_p);
-  missed.p_A = 0.5f * (ctl->last_p_A + input->p_A);
-  missed.p_B = 0.5f * (ctl->last_p_B + input->p_B);
-  return hydrosmc_evaluate(ctl, &missed, reference, &discarded, limited);
+/* The readings interpolated to a bridged missed sample: the controller takes
+ * one step on them (its outputs are not sent: the valve held the previous
+ * command), so the observer integrates over the elapsed time. */
+static void hydrosmc_missed_input(const hydrosmc_controller *ctl, const hydrosmc_input *input,
+                                  hydrosmc_input *missed) {
+  *missed = *input;
+  missed->x_p = 0.5f * (ctl->last_x_p + input->x_p);
+  missed->p_A = 0.5f * (ctl->last_p_A + input->p_A);
+  missed->p_B = 0.5f * (ctl->last_p_B + input->p_B);
 }
 
 /* Everything from the first valid reading on: restart or model checks,
@@ -768,6 +776,9 @@ static uint32_t hydrosmc_bridge(hydrosmc_controller *ctl, const hydrosmc_input *
 static int32_t hydrosmc_control(hydrosmc_controller *ctl, const hydrosmc_input *input,
                                 hydrosmc_output *output, uint32_t status, int bridge) {
   hydrosmc_real reference[3];
+  hydrosmc_input missed;
+  hydrosmc_output discarded;
+  uint32_t left;
   uint32_t faults;
   uint32_t flags = status;
   int limited = 0;
@@ -791,11 +802,21 @@ static int32_t hydrosmc_control(hydrosmc_controller *ctl, const hydrosmc_input *
     return hydrosmc_fault(ctl, output, flags);
   }
   if (bridge != 0) {
-    faults = hydrosmc_bridge(ctl, input, reference, &limited);
     flags |= HYDROSMC_STATUS_CYCLE_BRIDGED;
   }
-  if (faults == 0u) {
-    faults = hydrosmc_evaluate(ctl, input, reference, output, &limited);
+  /* The missed sample first (its outputs discarded), then this one, unless
+   * the first failed: one call site, so the evaluation is inlined. */
+  left = (bridge != 0) ? 2u : 1u;
+  while ((left > 0u) && (faults == 0u)) {
+    const hydrosmc_input *sample = input;
+    hydrosmc_output *result = output;
+    if (left == 2u) {
+      hydrosmc_missed_input(ctl, input, &missed);
+      sample = &missed;
+      result = &discarded;
+    }
+    faults = hydrosmc_evaluate(ctl, sample, reference, result, &limited);
+    left -= 1u;
   }
   if (faults == HYDROSMC_STATUS_EVALUATION) {
     hydrosmc_safe_output(output, flags | HYDROSMC_STATUS_EVALUATION, 0);
