@@ -381,15 +381,18 @@ static uint32_t hydrosmc_model_faults(hydrosmc_controller *ctl, const hydrosmc_i
                                       int bridge) {
   uint32_t faults = 0u;
   /* the bound of one or two samples, folded at compile time (2 J and 1 J are exact) */
-  const hydrosmc_real bound = (bridge != 0) ? (HYDROSMC_TWO * HYDROSMC_JUMP_BOUND)
-                                            : HYDROSMC_JUMP_BOUND;
+  hydrosmc_real bound = HYDROSMC_JUMP_BOUND;
+  uint32_t left = 1u;
+  if (bridge != 0) {
+    bound = HYDROSMC_TWO * HYDROSMC_JUMP_BOUND;
+    left = 2u;
+  }
   if (!(hydrosmc_abs(input->x_p - ctl->last_x_p) <= bound)) {
     faults |= HYDROSMC_STATUS_POSITION_JUMP;
   }
   /* One call site in a loop (the missed sample's half first, then this one),
    * so the compiler inlines the monitor into the step: no call, no register
    * saves on the normal path. */
-  uint32_t left = (bridge != 0) ? 2u : 1u;
   while (left > 0u) {
     hydrosmc_real x_p = input->x_p;
     hydrosmc_real p_A = input->p_A;
@@ -810,12 +813,13 @@ static int32_t hydrosmc_control(hydrosmc_controller *ctl, const hydrosmc_input *
   if ((flags & HYDROSMC_STATUS_MEMORY) != 0u) {
     return hydrosmc_fault(ctl, output, flags);
   }
+  left = 1u;
   if (bridge != 0) {
     flags |= HYDROSMC_STATUS_CYCLE_BRIDGED;
+    left = 2u;
   }
   /* The missed sample first (its outputs discarded), then this one, unless
    * the first failed: one call site, so the evaluation is inlined. */
-  left = (bridge != 0) ? 2u : 1u;
   while ((left > 0u) && (faults == 0u)) {
     const hydrosmc_input *sample = input;
     hydrosmc_output *result = output;
