@@ -6,7 +6,10 @@ plant's two functions it calls every sample are emitted as C and called
 through ctypes (4x faster than the casadi.Functions):
 
 * ``truth_plant_actuated_step(x, u, F_load_ref, shutoff_opening, spool_free)``
-  (:func:`sim.plant.build_actuated_step`);
+  (:func:`sim.plant.build_actuated_step`), emitted with the truth values
+  theta and the substep h as run-time inputs
+  (:func:`sim.plant.model.actuated_step_with_theta`, so its products round
+  as the healthy step's) and bound with those of ``truth``;
 * ``truth_transducers(values, noise_volt)``: the readings of three
   transducer inputs (x_p, p_A, p_B) with noise at their outputs
   (:func:`sim.plant.equations.sensor_reading_expr`), so a fault can replace
@@ -23,13 +26,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 from cbuild.binding import CFunction
 from cbuild.compiler import Unit, build_once, compile_units, content_digest, link_shared, unit_flags
 from codegen.emit import emit_sources, generate
 from codegen.manifest import REPO_ROOT, function_record
-from sim.plant import TruthParams, build_actuated_step
+from sim.plant import TruthParams
 from sim.plant.equations import sensor_reading_expr
+from sim.plant.model import actuated_step_with_theta
 
 from .c_loop import SIMULATION_FLAGS
 
@@ -47,10 +52,22 @@ def transducer_function(truth: TruthParams) -> ca.Function:
 
 
 @dataclass(frozen=True)
+class ActuatedStep:
+    """The compiled actuated step with the truth's theta and h bound (5 inputs)."""
+
+    function: CFunction      #: truth_plant_actuated_step(x, u, F, opening, free, theta, h)
+    theta: np.ndarray        #: the truth values (sim.plant.runtime)
+    h: float                 #: substep [s]
+
+    def __call__(self, x, u, f_load_ref, shutoff_opening, spool_free):
+        return self.function(x, u, f_load_ref, shutoff_opening, spool_free, self.theta, self.h)
+
+
+@dataclass(frozen=True)
 class FaultPlant:
     """The campaign's plant functions, compiled (call them like casadi.Functions)."""
 
-    step: CFunction          #: truth_plant_actuated_step
+    step: ActuatedStep       #: truth_plant_actuated_step
     transducers: CFunction   #: truth_transducers
     truth: TruthParams
 
@@ -62,7 +79,8 @@ def build_fault_plant(truth: TruthParams, build_root: Path | None = None) -> Fau
 
 @functools.lru_cache(maxsize=8)
 def _build(truth: TruthParams, root: Path) -> FaultPlant:
-    functions = [build_actuated_step(truth), transducer_function(truth)]
+    actuated, theta, h = actuated_step_with_theta(truth)
+    functions = [actuated, transducer_function(truth)]
     files = emit_sources(functions, "double", PREFIX)
     sources = sorted(name for name in files if name.endswith(".c"))
     flags = (*unit_flags(Path(sources[0]), "double"), *SIMULATION_FLAGS)
@@ -78,4 +96,5 @@ def _build(truth: TruthParams, root: Path) -> FaultPlant:
     library = ctypes.CDLL(str(folder / LIBRARY_NAME))
     bound = [CFunction(library, f.name(), function_record(f, PREFIX + f.name()), ctypes.c_double)
              for f in functions]
-    return FaultPlant(step=bound[0], transducers=bound[1], truth=truth)
+    return FaultPlant(step=ActuatedStep(bound[0], np.asarray(theta, dtype=float), h),
+                      transducers=bound[1], truth=truth)

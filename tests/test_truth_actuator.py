@@ -39,11 +39,6 @@ def _run(step, x0, samples: int, u: float, load: float, opening: float, free: fl
     return np.array(states)
 
 
-# Since issue 14 truth_plant_step evaluates its substeps with the truth values
-# as a run-time input (theta), rounded as the C loop rounds; the actuated step
-# is the plain RK4 of the same equations. Bit for bit again once it is built
-# from sim.plant.integration's pieces (open); strict, so the marker must go then.
-@pytest.mark.xfail(strict=True, reason="the actuated step does not use issue 14's theta pieces")
 def test_the_open_free_actuated_step_is_the_healthy_step_bit_for_bit(truth, actuated):
     """Opening 1 and a free spool fold away: the same numbers as truth_plant_step."""
     healthy = build_truth_plant(truth).step
@@ -54,21 +49,6 @@ def test_the_open_free_actuated_step_is_the_healthy_step_bit_for_bit(truth, actu
         u = rng.uniform(-1, 1)
         assert np.array_equal(np.asarray(healthy(x, u, 400.0)).ravel(),
                               np.asarray(actuated(x, u, 400.0, 1.0, 1.0)).ravel())
-
-
-def test_the_open_free_actuated_step_is_the_healthy_step_to_rounding(truth, actuated):
-    """Opening 1 and a free spool: truth_plant_step's numbers to 1e-12 relative
-    (the two differ only in how products of constants are rounded, a few ulp
-    per substep over 12+ substeps)."""
-    healthy = build_truth_plant(truth).step
-    rng = np.random.default_rng(7)
-    for _ in range(20):
-        x = np.array(equilibrium_state(truth, rng.uniform(0.05, 0.4), rng.uniform(-300, 800)))
-        x[1], x[4], x[5] = rng.uniform(-0.3, 0.3), rng.uniform(-1, 1), rng.uniform(-50, 50)
-        u = rng.uniform(-1, 1)
-        expected = np.asarray(healthy(x, u, 400.0)).ravel()
-        got = np.asarray(actuated(x, u, 400.0, 1.0, 1.0)).ravel()
-        assert np.allclose(got, expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
 
 
 def test_a_closed_shutoff_valve_holds_the_piston_with_the_spool_wide_open(params, truth,

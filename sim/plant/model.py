@@ -49,9 +49,10 @@ import numpy as np
 
 from design.discretization import rk4_step
 
-from .equations import N_TRUTH, amplified_rhs_expr, sensor_expr, truth_rhs_expr, valve_amplifier
+from .equations import N_TRUTH, amplified_rhs_expr, sensor_expr, truth_rhs_expr
 from .integration import StepPieces, build_pieces, clamp_state, sample_function
 from .parameters import TruthParams
+from .runtime import Registry, parametric_truth
 from .stiffness import resolve_substeps
 
 
@@ -134,30 +135,61 @@ def build_truth_plant(truth: TruthParams, pieces: StepPieces | None = None) -> T
                       sensors=sensors, truth=truth, pieces=pieces)
 
 
+def actuated_step_with_theta(truth: TruthParams) -> tuple[ca.Function, np.ndarray, float]:
+    """The actuated step as one SX unit with the truth values as run-time inputs.
+
+    Returns ``(step, theta, h)``: ``step(x_truth, u, F_load_ref,
+    shutoff_opening, spool_free, theta, h) -> x_next`` (the form emitted as C,
+    :mod:`sim.fault_plant`), and the ``theta`` and substep ``h`` [s] of
+    ``truth`` to call it with. Composed as
+    :func:`sim.plant.integration.sample_function` composes the healthy
+    ``rk4`` step: its start piece, then ``substeps`` RK4 substeps with theta
+    an input (CasADi cannot fold products of constants, so each rounds as in
+    the healthy step), the cavitation clamp after each.
+    """
+    truth = resolve_substeps(truth)         # the same substeps as build_truth_plant
+    substeps = truth.substeps
+    if substeps is None:                      # resolve_substeps always sets it
+        raise RuntimeError("the truth plant's substeps were not resolved")
+    registry = Registry()
+    sym = parametric_truth(truth, registry)
+    x, f_ref = ca.SX.sym("x_truth", N_TRUTH), ca.SX.sym("F_load_ref")
+    u_valve, h = ca.SX.sym("u_valve"), ca.SX.sym("h")
+    opening, free = ca.SX.sym("shutoff_opening"), ca.SX.sym("spool_free")
+    rhs = amplified_rhs_expr(sym, x, u_valve, f_ref, opening, free)
+    theta = registry.theta()
+    held = ca.Function("truth_rhs_actuated", [x, u_valve, f_ref, opening, free, theta], [rhs])
+    substep = ca.Function(
+        "truth_rk4_actuated_substep", [x, u_valve, f_ref, opening, free, theta, h],
+        [clamp_state(truth, rk4_step(held, x, (u_valve, f_ref, opening, free, theta), h),
+                     f_ref)])
+    start = build_pieces(truth, "rk4").start   # the healthy step's clamp and amplifier
+    u = ca.SX.sym("u")
+    x_next, valve = start(x, u, f_ref)
+    held_opening = ca.fmin(ca.fmax(opening, 0), 1)
+    for _ in range(substeps):
+        x_next = substep(x_next, valve, f_ref, held_opening, free, theta, h)
+    step = ca.Function("truth_plant_actuated_step", [x, u, f_ref, opening, free, theta, h],
+                       [x_next], ["x_truth", "u", "F_load_ref", "shutoff_opening",
+                                  "spool_free", "theta", "h"], ["x_next"])
+    return step, registry.values(truth), truth.sample_time / substeps
+
+
 def build_actuated_step(truth: TruthParams) -> ca.Function:
     """``truth_plant_actuated_step(x_truth, u, F_load_ref, shutoff_opening, spool_free)``.
 
     The step of :func:`build_truth_plant` with the actuator's faults as inputs,
     held over the sample: ``shutoff_opening`` in [0, 1] (the load-holding
     valve, 1 = open) and ``spool_free`` (1 = the spool follows u, 0 = jammed
-    where it is). With both at 1 it is the healthy step, number for number.
-    Built separately (the fault campaign needs it, the experiments do not).
+    where it is). With both at 1 it is the healthy ``rk4`` step bit for bit
+    (:func:`actuated_step_with_theta`; the two factors multiply by exactly
+    1.0). Built separately (the fault campaign needs it, the experiments do not).
     """
-    truth = resolve_substeps(truth)         # the same substeps as build_truth_plant
-    substeps = truth.substeps
-    if substeps is None:                      # resolve_substeps always sets it
-        raise RuntimeError("the truth plant's substeps were not resolved")
-    x = ca.SX.sym("x_truth", N_TRUTH)
-    u, f_ref = ca.SX.sym("u"), ca.SX.sym("F_load_ref")
-    opening, free = ca.SX.sym("shutoff_opening"), ca.SX.sym("spool_free")
-    u_valve = ca.SX.sym("u_valve")
-    held = ca.Function("truth_rhs_actuated", [x, u_valve, f_ref, opening, free],
-                       [amplified_rhs_expr(truth, x, u_valve, f_ref, opening, free)])
-    inputs = (valve_amplifier(u), f_ref, ca.fmin(ca.fmax(opening, 0), 1), free)
-    x_next = clamp_state(truth, x, f_ref)
-    for _ in range(substeps):
-        x_next = clamp_state(truth, rk4_step(held, x_next, inputs, truth.substep), f_ref)
-    return ca.Function("truth_plant_actuated_step", [x, u, f_ref, opening, free], [x_next],
+    step, theta, h = actuated_step_with_theta(truth)
+    X, U, F = ca.MX.sym("x_truth", N_TRUTH), ca.MX.sym("u"), ca.MX.sym("F_load_ref")
+    S, J = ca.MX.sym("shutoff_opening"), ca.MX.sym("spool_free")
+    x_next = step(X, U, F, S, J, ca.MX(ca.DM(theta)), ca.MX(h))
+    return ca.Function("truth_plant_actuated_step", [X, U, F, S, J], [x_next],
                        ["x_truth", "u", "F_load_ref", "shutoff_opening", "spool_free"],
                        ["x_next"])
 
