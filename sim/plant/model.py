@@ -43,6 +43,7 @@ than real time (docs/benchmarks.md).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -158,10 +159,11 @@ def actuated_step_with_theta(truth: TruthParams) -> tuple[ca.Function, np.ndarra
     opening, free = ca.SX.sym("shutoff_opening"), ca.SX.sym("spool_free")
     rhs = amplified_rhs_expr(sym, x, u_valve, f_ref, opening, free)
     theta = registry.theta()
+    step_length: Any = h          # a symbol: one substep function for any h (as integration)
     held = ca.Function("truth_rhs_actuated", [x, u_valve, f_ref, opening, free, theta], [rhs])
     substep = ca.Function(
         "truth_rk4_actuated_substep", [x, u_valve, f_ref, opening, free, theta, h],
-        [clamp_state(truth, rk4_step(held, x, (u_valve, f_ref, opening, free, theta), h),
+        [clamp_state(truth, rk4_step(held, x, (u_valve, f_ref, opening, free, theta), step_length),
                      f_ref)])
     start = build_pieces(truth, "rk4").start   # the healthy step's clamp and amplifier
     u = ca.SX.sym("u")
