@@ -534,13 +534,11 @@ def _pressure_noise_pa(params, truth) -> float:
 # position LSB (7.2 um); pressure: a tenth of the transducer noise (20 Pa).
 # The replayed command is the default controller's; its error peaks where the
 # piston breaks away from the stick band at the start of the move. Measured at
-# the substeps the plant picks (h |lambda| <= 1.1): friction x1 (17, h = 59 us)
-# h vs h/2 2.1e-9 m and 5.7 Pa, RK4 vs CVODES 2.2e-9 m and 6.0 Pa; friction x2
-# (26) 6.1e-9 m and 16.8 Pa, 5.6e-9 m and 15.5 Pa. At h |lambda| <= 1.2 (15 and
-# 24) friction x2 gave 23.4 Pa and 22.4 Pa once the position transducer's range
-# reached past the stops (a different command, the same step). With the former
-# fixed 12 substeps friction x1 gives 7.2e-9 m and 20.3 Pa against CVODES;
-# friction x2 at 15 (the stability limit alone) 4.1e-8 m and 114 Pa.
+# the substeps the plant picks: friction x1 (15, h = 67 us) h vs h/2 2.9e-9 m
+# and 8.0 Pa, RK4 vs CVODES 3.2e-9 m and 8.7 Pa; friction x2 (24) 6.8e-9 m and
+# 18.8 Pa, 6.2e-9 m and 17.4 Pa. With the former fixed 12 substeps friction x1
+# gives 7.2e-9 m and 20.3 Pa against CVODES; friction x2 at 15 (the stability
+# limit alone) 4.1e-8 m and 114 Pa.
 POSITION_BOUND = 1e-8
 
 

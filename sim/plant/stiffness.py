@@ -64,16 +64,12 @@ MAX_STEP_EIGENVALUE = 2.0
 RK4_ERROR_CONSTANT = 120.0
 #: h |lambda| the plant chooses for its stiffest eigenvalue: accuracy, not only
 #: stability. Measured on experiment 1 (the default controller's valve command
-#: replayed open loop, RK4 against CVODES and h against h/2): the error peaks
-#: where the piston breaks away from the stick band, and it must stay within
-#: the tests' bound (1e-8 m, 20 Pa). 1.2 (15 and 24 substeps) held it with the
-#: 0..stroke position transducer (friction x2: 17.4 Pa), but not once the
-#: transducer's range reached past the end stops (issue 12): the command, and
-#: with it the break-away, changed, and friction x2 at 24 substeps erred by
-#: 22.4 Pa (CVODES) and 23.4 Pa (h/2). At 1.1: friction x1 17 substeps
-#: (6.0 Pa, 5.7 Pa), friction x2 26 (15.5 Pa, 16.8 Pa); 25 would leave 20.2 Pa.
-#: RK4's error falls with (h |lambda|)^4 (docs/simulator.md, "Integration").
-ACCURATE_STEP_EIGENVALUE = 1.1
+#: replayed open loop, RK4 against CVODES): the error peaks where the piston
+#: breaks away from the stick band, and it is within the tests' bound (1e-8 m,
+#: 20 Pa) below h |lambda| = 1.4 with the shipped friction (12 substeps, 1.47:
+#: 20.3 Pa) and below 1.2 with twice it (24 substeps: 6.3e-9 m, 17.6 Pa); RK4's
+#: error falls with (h |lambda|)^4 (docs/simulator.md, "Integration").
+ACCURATE_STEP_EIGENVALUE = 1.2
 #: First contact, as a share of the deepest static penetration (inside the
 #: contact, where the Hunt-Crossley force is differentiable).
 TOUCH_FRACTION = 1e-3
@@ -202,7 +198,7 @@ def resolve_substeps(truth: TruthParams) -> TruthParams:
 
     ``max(min_substeps, required_substeps(..., ACCURATE_STEP_EIGENVALUE))``:
     the stiffest mode (more friction, a narrower stick band, stiffer stops)
-    sets the step for accuracy, which also keeps it stable (1.1 < 2);
+    sets the step for accuracy, which also keeps it stable (1.2 < 2);
     ``integration.min_substeps`` is the floor for what the stiffest mode does
     not see (the oil column, ~1e3 rad/s, in a plant without friction). The
     integration tests of tests/test_truth_plant.py measure both. An explicit
