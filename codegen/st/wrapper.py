@@ -1,32 +1,39 @@
-"""``FB_Hydrosmc``: today's PLC wrapper ``hydrosmc.c`` ported to Structured Text (not exported yet).
+"""``FB_Hydrosmc``: the PLC wrapper ``hydrosmc.c`` ported to Structured Text.
 
-The C wrapper has been rewritten (issue 12: cycle counter, ``enable``,
-mass balances, soft limits) and this port still follows the wrapper before
-that rewrite: ``tests/test_st_wrapper.py`` (held bit for bit against
-``hydrosmc_step`` on a fault sequence) is a strict expected failure until the
-template follows ``hydrosmc.c.in`` and ``hydrosmc_monitor.c.in`` again;
-``hydrosmc export st`` does not write it.
+A port of ``templates/hydrosmc.c.in`` with ``hydrosmc_monitor.c.in`` (issue
+12's wrapper: cycle counter, drive enable, mass balances, soft limits,
+latching faults) in the C's arithmetic order, held bit for bit against
+``hydrosmc_step`` by ``tests/test_st_wrapper.py``; ``hydrosmc export st``
+ships it (``FB_Hydrosmc.st`` and inside ``hydrosmc.xml``).
 
 What is derived, and what is a port:
 
-* declarations: ``VAR_INPUT`` from ``hydrosmc_input`` (and the requests
-  ``init`` / ``set_params`` with ``x_p0`` and the ``hydrosmc_params`` fields,
-  start values the design's defaults), ``VAR_OUTPUT`` from
-  ``hydrosmc_output`` plus the return codes, ``VAR`` from the
-  ``hydrosmc_controller`` fields (``codegen.wrapper.CONTROLLER_FIELDS``),
-  ``VAR CONSTANT`` from ``codegen.wrapper.guard_constants`` and
-  ``codegen.safety`` (the same values as the C header's macros);
+* declarations: ``VAR_INPUT`` from ``hydrosmc_input`` (the cycle counter
+  ``cycle`` a ``UDINT``; and the requests ``init`` / ``set_params`` with
+  ``x_p0`` and the ``hydrosmc_params`` fields, start values the design's
+  defaults), ``VAR_OUTPUT`` from ``hydrosmc_output`` (``enable`` a ``BOOL``)
+  plus the return codes, ``VAR`` from the ``hydrosmc_controller`` fields
+  (``codegen.wrapper.CONTROLLER_FIELDS``), ``VAR CONSTANT`` from
+  ``codegen.macros.guard_constants`` and ``codegen.safety`` (the list the C
+  header's macros are printed from; the latched mask from the same
+  reaction table);
 * the repetitive statements (parameter checks, state bounds, clamps,
-  finiteness of the law's results, the law call) from the design's name
-  lists;
-* the guards themselves: ``codegen/templates/FB_Hydrosmc.st.in``, a
-  statement-for-statement port of ``hydrosmc.c.in`` in its arithmetic order.
+  finiteness of the law's results, the law call, the fault reaction, the
+  monitor's reset) from the design's name lists;
+* the guards themselves: ``codegen/templates/FB_Hydrosmc.st.in`` and
+  ``FB_Hydrosmc_monitor.st.in`` (rendered twice: the bridged half sample
+  and the sample), a statement-for-statement port of the C.
 
 Differences that cannot change an output: ``params_check`` (the C's
-checksum against writes behind ``hydrosmc_set_params``) has no port, since
-an FB's ``VAR`` cannot be written from outside; finite means
+checksum against writes behind ``hydrosmc_set_params``, PARAMS_INVALID)
+has no port, since an FB's ``VAR`` cannot be written from outside, and the
+flags ``recovering``, ``cycle_known``, ``ref_holding`` are ``BOOL`` (the C
+checks its ``uint32_t`` copies are 0 or 1); finite means
 ``-MAX <= x <= MAX`` (ST has no ``isfinite``; false for NaN and Inf under
-IEEE comparisons). The calling convention of a cyclic task: ``init`` and
+IEEE comparisons); ``EVALUATION`` cannot occur (the law block has no error
+return). The cycle counter: ``cycle - last_cycle`` in ``UDINT``, which wraps
+modulo 2^32 as the C's ``uint32_t`` does, so a counter that wraps is one
+cycle on. The calling convention of a cyclic task: ``init`` and
 ``set_params`` are requests evaluated before the sample of the same call
 (``hydrosmc_init`` / ``hydrosmc_set_params``, then ``hydrosmc_step``).
 """
@@ -42,7 +49,7 @@ import numpy as np
 from design import Params
 from design.controller import CONTROLLER_STATE_NAMES, GAIN_NAMES, MODE_NAMES, default_gains
 
-from ..safety import PARAMETER_RULES, RETURN_CODES, SAFE_U, STATUS_BITS
+from ..safety import LATCHED_FAULTS, PARAMETER_RULES, RETURN_CODES, SAFE_U, STATUS_BITS
 from ..wrapper import (
     CONTROLLER_FIELDS,
     FIELD_DOCS,
@@ -56,11 +63,14 @@ from .law import REAL_TYPES, st_literal
 from .pou import Pou, Variable
 
 WRAPPER_BLOCK = "FB_Hydrosmc"
-TEMPLATE = Path(__file__).resolve().parent.parent / "templates" / "FB_Hydrosmc.st.in"
+TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
+TEMPLATE = TEMPLATES / "FB_Hydrosmc.st.in"
+MONITOR_TEMPLATE = TEMPLATES / "FB_Hydrosmc_monitor.st.in"
 #: Largest finite value per precision: ``-MAX <= x <= MAX`` is false for NaN and +-Inf.
 MAX_FINITE = {"double": float(np.finfo(np.float64).max), "float": float(np.finfo(np.float32).max)}
 #: Controller fields whose ST type is not the C kind's (flags as BOOL, bit words as DWORD).
-FIELD_TYPES = {"initialized": "BOOL", "recovering": "BOOL", "sticky": "DWORD"}
+FIELD_TYPES = {"initialized": "BOOL", "recovering": "BOOL", "cycle_known": "BOOL",
+               "ref_holding": "BOOL", "sticky": "DWORD", "latched": "DWORD", "enable": "BOOL"}
 #: Controller fields without a port, and why.
 NOT_PORTED = {"params_check": "an FB's VAR cannot be written behind hydrosmc_set_params"}
 #: The C's uint32 kinds in ST (the status word is a bit word).
@@ -87,22 +97,23 @@ def constants(params: Params, precision: str) -> tuple[Variable, ...]:
             out.append(Variable(name, real, text, st_literal(value, precision)))
         else:
             out.append(Variable(name, "UDINT", text, str(int(value))))
-    position_max = _real_value(dict((n, v) for n, _, v, _ in guard_constants(params))[
-        "POSITION_MAX"], precision)
-    # HYDROSMC_NO_READING = POSITION_MAX + 1, evaluated in the C build's type
-    no_reading = (float(np.float32(position_max) + np.float32(1.0)) if precision == "float"
-                  else position_max + 1.0)
-    out += [Variable("SAMPLE_TIME", real, "sample time [s]",
-                     st_literal(params.sample_time, precision)),
-            Variable("SAFE_U", real, "valve command on a fault", st_literal(SAFE_U, precision)),
+    values = {n: _real_value(v, precision) for n, k, v, _ in guard_constants(params)
+              if k == "real"}
+    # HYDROSMC_NO_READING = POSITION_MAX + STROKE, evaluated in the C build's type
+    kind = np.float32 if precision == "float" else np.float64
+    no_reading = float(kind(values["POSITION_MAX"]) + kind(values["STROKE"]))
+    out += [Variable("SAFE_U", real, "valve command on a fault", st_literal(SAFE_U, precision)),
             Variable("MAX_FINITE", real, "largest finite value",
                      st_literal(MAX_FINITE[precision], precision)),
-            Variable("NO_READING", real, "last_x_p after init or an invalid reading [m]",
+            Variable("NO_READING", real, "last_x_p, last_x_d when there is none [m]",
                      st_literal(no_reading, precision))]
     out += [Variable(f"STATUS_{name}", "DWORD", f"bit {bit}, {kind}: {text}",
                      f"16#{1 << bit:08X}") for name, (bit, kind, text) in STATUS_BITS.items()]
     out += [Variable(name, "DINT", text, str(value)) for name, (value, text) in
             RETURN_CODES.items()]
+    latched = sum(1 << STATUS_BITS[name][0] for name in LATCHED_FAULTS)
+    out.append(Variable("STATUS_LATCHED_MASK", "DWORD", "faults held until init: "
+                        + ", ".join(LATCHED_FAULTS), f"16#{latched:08X}"))
     return tuple(out)
 
 
@@ -122,7 +133,8 @@ def declarations(layouts: StructLayouts, params: Params, precision: str) -> tupl
     inputs += [Variable(n, typed(n, k), FIELD_DOCS[n]) for n, k in layouts.input]
     inputs += [Variable(n, real, FIELD_DOCS[n], st_literal(gains[n], precision))
                for n, _ in layouts.params]
-    outputs = [Variable(n, "DWORD" if n == "status" else typed(n, k), FIELD_DOCS[n])
+    outputs = [Variable(n, "DWORD" if n == "status" else FIELD_TYPES.get(n, typed(n, k)),
+                        FIELD_DOCS[n].replace("1 = ", "TRUE = ").replace("0 = ", "FALSE = "))
                for n, k in layouts.output]
     outputs += [Variable("code", "DINT", "return code of this sample (OK, ERR_...)"),
                 Variable("init_code", "DINT", "return code of the last init request"),
@@ -140,13 +152,22 @@ def declarations(layouts: StructLayouts, params: Params, precision: str) -> tupl
     memory += [Variable("law", "FB_HydrosmcLaw", "one controller sample"),
                Variable("initial", "FB_HydrosmcInitialState", "the start-up state")]
     temps = [Variable(n, t) for n, t in (
-        ("faults", "DWORD"), ("sensor", "DWORD"), ("reference_ok", "BOOL"), ("limited", "BOOL"),
-        ("armed", "BOOL"), ("stalled", "BOOL"), *((n, real) for n in (
-            "force", "drop", "compressed", "unexplained", "residual", "volume", "ref_x", "ref_v",
-            "ref_a", "z2")))]
+        ("faults", "DWORD"), ("balance_faults", "DWORD"), ("elapsed", "UDINT"),
+        *((n, "BOOL") for n in ("reference_ok", "limited", "bridge", "x_ok", "a_ok", "b_ok")),
+        *((n, real) for n in TEMP_REALS))]
     return (("VAR_INPUT", tuple(inputs)), ("VAR_OUTPUT", tuple(outputs)),
             ("VAR", tuple(memory)), ("VAR_TEMP", tuple(temps)),
             ("VAR CONSTANT", constants(params, precision)))
+
+
+#: The real temporaries of the templates (the monitor's intermediates as in the C).
+TEMP_REALS = ("force", "z2", "bookkeeping", "stop", "ref_x", "ref_v", "ref_a", "m_x_p", "m_p_A",
+              "m_p_B", "spool_0", "rate_0", "spool_new", "opening", "change", "mean_A",
+              "mean_B", "g_A", "g_B", "dx", "c_A", "c_B", "drop_A", "drop_B", "root_A",
+              "root_B", "f_A", "f_B", "e_A", "e_B", "floor_A", "floor_B", "bound_A", "bound_B")
+#: hydrosmc_monitor_reset's sums, zeroed with the spool model.
+MONITOR_SUMS = ("spool", "spool_rate", "balance_A", "balance_B", "flow_sum_A", "flow_sum_B",
+                "compression_A", "compression_B")
 
 
 def _params_bad(prefix: str, precision: str) -> str:
@@ -164,12 +185,25 @@ def _indent(lines: Sequence[str], spaces: int) -> str:
     return "\n".join(" " * spaces + line for line in lines)
 
 
+def _reset_monitor(x_p: str, p_A: str, p_B: str, zero: str, spaces: int) -> str:
+    """hydrosmc_monitor_reset: the given readings become the last ones, the sums zero."""
+    return _indent([f"last_x_p := {x_p};", f"last_p_A := {p_A};", f"last_p_B := {p_B};",
+                    *(f"{n} := {zero};" for n in MONITOR_SUMS)], spaces)
+
+
+def _block(text: str, spaces: int) -> str:
+    return _indent(text.rstrip("\n").split("\n"), spaces)
+
+
 def body(layouts: StructLayouts, precision: str) -> tuple[str, ...]:
-    """The statements of ``FB_Hydrosmc`` (the template with its generated parts)."""
+    """The statements of ``FB_Hydrosmc`` (the templates with their generated parts)."""
     zero, one = st_literal(0.0, precision), st_literal(1.0, precision)
+    two, half = st_literal(2.0, precision), st_literal(0.5, precision)
     law_outputs = [n for n, k in layouts.output if k == "real"]
     copy_initial = [f"s_{n} := initial.{n};" for n in CONTROLLER_STATE_NAMES]
-    sources = {"input": "{}", "flags": "{}", "state": "s_{}", "params": "p_{}"}
+    # the law reads the readings of the sample being evaluated (m_*: the
+    # bridged half sample or this one) and the reference acted on
+    sources = {"input": "m_{}", "flags": "{}", "state": "s_{}", "params": "p_{}"}
     reference = dict(zip(STEP_INPUTS["ref"][1], ("ref_x", "ref_v", "ref_a"), strict=True))
     call = [f"{n} := {reference.get(n, sources[source].format(n))}"
             for source, names in STEP_INPUTS.values() for n in names]
@@ -182,18 +216,33 @@ def body(layouts: StructLayouts, precision: str) -> tuple[str, ...]:
                    "  limited := TRUE;", f"ELSIF law.{name}_next > {high} THEN",
                    f"  s_{name} := {high};", "  limited := TRUE;", "ELSE",
                    f"  s_{name} := law.{name}_next;", "END_IF;"]
+    evaluate = [f"law({', '.join(call)});",
+                "IF NOT (" + "\n    AND ".join(finite) + ") THEN",
+                "  faults := faults OR STATUS_NUMERIC;", "ELSE",
+                *("  " + line for line in clamps), "END_IF;"]
+    safe = [f"{n} := {'SAFE_U' if n == 'u' else zero};" for n in law_outputs]
+    # hydrosmc_fault: latch, restart the recovery, the safe output with enable
+    # dropped, RECOVERING unless latched (``status`` holds the bits)
+    fault = ["latched := latched OR (status AND STATUS_LATCHED_MASK);", "recovering := TRUE;",
+             "valid_samples := 0;", f"last_u := {zero};", *safe, "enable := FALSE;",
+             "IF latched = 0 THEN", "  status := status OR STATUS_RECOVERING;", "END_IF;",
+             "code := ERR_FAULT;", "RETURN;"]
+    monitor = Template(MONITOR_TEMPLATE.read_text(encoding="utf-8")).substitute(
+        zero=zero, half=half, reset_monitor=_reset_monitor("m_x_p", "m_p_A", "m_p_B", zero, 2))
     text = Template(TEMPLATE.read_text(encoding="utf-8")).substitute(
-        zero=zero, one=one, params_bad=_params_bad("", precision),
+        zero=zero, one=one, two=two, half=half, params_bad=_params_bad("", precision),
         copy_params=_indent([f"p_{n} := {n};" for n in GAIN_NAMES], 4),
         copy_initial_init=_indent(copy_initial, 4), copy_initial=_indent(copy_initial, 2),
-        safe_outputs=_indent([f"{n} := {'SAFE_U' if n == 'u' else zero};" for n in law_outputs],
-                             2),
+        reset_monitor_init=_reset_monitor("NO_READING", zero, zero, zero, 4),
+        reset_monitor=_reset_monitor("NO_READING", zero, zero, zero, 2),
+        reset_monitor_restart=_reset_monitor("m_x_p", "m_p_A", "m_p_B", zero, 4),
+        monitor_bridge=_block(monitor, 4), monitor=_block(monitor, 2),
+        safe_outputs=_indent(safe, 2), fault=_indent(fault, 2),
+        evaluate=_indent(evaluate, 2),
         state_valid="\n      AND ".join(
             f"(s_{n} >= {_bounds(n)[0]} AND s_{n} <= {_bounds(n)[1]})"
             for n in CONTROLLER_STATE_NAMES),
-        law_call=", ".join(call), outputs_finite="\n      AND ".join(finite),
-        law_outputs="\n".join(f"{n} := law.{n};" for n in law_outputs),
-        clamps="\n".join(clamps))
+        law_outputs="\n".join(f"{n} := law.{n};" for n in law_outputs))
     return tuple(text.rstrip("\n").split("\n"))
 
 
@@ -201,9 +250,11 @@ def wrapper_block(layouts: StructLayouts, params: Params, precision: str, source
     """``FB_Hydrosmc`` for ``params`` (``source`` names them in the header comment)."""
     return Pou(WRAPPER_BLOCK,
                comment=(f"The PLC wrapper of hydrosmc ({source}) in Structured Text: guards, "
-                        "status word, safe output and recovery of hydrosmc.c around "
+                        "status word, safe output, drive enable, recovery and latching of "
+                        "hydrosmc.c around "
                         "FB_HydrosmcLaw (docs/safety.md). Set init on the first call; then "
-                        "one call per sample time, the valve gets u. Rendered by codegen.st."
+                        "one call per sample time with cycle one more each call; the valve "
+                        "gets u, the load-holding shut-off valve enable. Rendered by codegen.st."
                         "wrapper; do not edit."),
                sections=declarations(layouts, params, precision),
                body=body(layouts, precision))
