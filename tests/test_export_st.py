@@ -1,9 +1,10 @@
-"""``hydrosmc export st``: the law as Structured Text, parsed by blark, executed against the C.
+"""``hydrosmc export st``: the law and the PLC wrapper as Structured Text, parsed by blark.
 
 The emitted function blocks are parsed by blark (the TwinCAT IEC 61131-3
-parser, a tool nobody here wrote), executed over blark's parse tree by the
-test oracle ``support.st_oracle`` on 10 000 random inputs plus edge rows, and
-compared bit for bit with the generated C called through ctypes.
+parser, a tool nobody here wrote); the law is executed over blark's parse
+tree by the test oracle ``support.st_oracle`` on 10 000 random inputs plus
+edge rows and compared bit for bit with the generated C called through
+ctypes (the wrapper ``FB_Hydrosmc``: tests/test_st_wrapper.py).
 """
 from __future__ import annotations
 
@@ -24,10 +25,11 @@ from codegen.st.project import (
     LAW_BLOCK,
     NEXT_STATE_NAMES,
     PLCOPEN_FILE,
+    WRAPPER_BLOCK,
     render_st,
     write_st,
 )
-from codegen.wrapper import STEP_INPUTS
+from codegen.wrapper import STEP_INPUTS, struct_layouts
 from design.controller import CONTROLLER_STATE_NAMES, MODE_NAMES
 from design.instructions import instructions
 from support.codegen import Envelope
@@ -56,7 +58,8 @@ def _parses(text: str, name: str) -> None:
 def test_blark_parses_every_emitted_file_and_every_body_of_the_xml(exported):
     precision, files = exported
     st_files = sorted(n for n in files if n.endswith(".st"))
-    assert st_files == [f"{INITIAL_STATE_BLOCK}.st", f"{LAW_BLOCK}.st"]
+    assert st_files == sorted(f"{name}.st" for name in (INITIAL_STATE_BLOCK, LAW_BLOCK,
+                                                        WRAPPER_BLOCK))
     for name in st_files:
         _parses(files[name].decode(), name)
     root = etree.fromstring(files[PLCOPEN_FILE])
@@ -82,6 +85,24 @@ def test_the_xml_declares_what_the_st_declares(exported):
     assert declared == expected
     outputs = [v.get("name") for v in law.find(f".//{{{NAMESPACE}}}outputVars")]
     assert outputs == list(LAW_OUTPUTS)
+
+
+def test_the_xml_declares_the_wrappers_interface(exported, design):
+    precision, files = exported
+    root = etree.fromstring(files[PLCOPEN_FILE])
+    pou = next(p for p in root.iter(f"{{{NAMESPACE}}}pou") if p.get("name") == WRAPPER_BLOCK)
+
+    def declared(tag):
+        return {v.get("name"): v.find(f"{{{NAMESPACE}}}type")[0].tag.split("}")[1]
+                for v in pou.find(f".//{{{NAMESPACE}}}{tag}").iter(f"{{{NAMESPACE}}}variable")}
+
+    layouts = struct_layouts(design.controller_step.name_out())
+    inputs, outputs = declared("inputVars"), declared("outputVars")
+    assert {n for n, _ in layouts.input} <= set(inputs)
+    assert inputs["cycle"] == "UDINT"       # wraps modulo 2^32 like the C's uint32_t
+    assert [n for n in outputs if n in dict(layouts.output)] == [n for n, _ in layouts.output]
+    assert (outputs["enable"], outputs["status"]) == ("BOOL", "DWORD")
+    assert outputs["u"] == ("LREAL" if precision == "double" else "REAL")
 
 
 def test_export_is_byte_identical_on_every_run(tmp_path):

@@ -1,6 +1,6 @@
 """The Structured Text port of the PLC wrapper against ``hydrosmc_step``, on a fault sequence.
 
-``FB_Hydrosmc`` (``codegen.st.wrapper``) runs in blark's parse tree
+``FB_Hydrosmc`` as ``hydrosmc export st`` writes it (``codegen.st.wrapper``) runs in blark's parse tree
 (``support.st_oracle``) sample by sample next to the C wrapper through
 ctypes, on experiment 1's recorded readings (from 0.9 s: at rest, then the
 first motion) with faults injected: the cycle counter wrapping at 2^32, a
@@ -21,9 +21,8 @@ import numpy as np
 import pytest
 
 from codegen.safety import RETURN_CODES, STATUS_BITS
-from codegen.st.pou import st_text
 from codegen.st.project import render_st
-from codegen.st.wrapper import WRAPPER_BLOCK, declarations, wrapper_block
+from codegen.st.wrapper import WRAPPER_BLOCK, declarations
 from codegen.wrapper import CONTROLLER_FIELDS, struct_layouts
 from design.controller import GAIN_NAMES, MEAS_NAMES, MODE_NAMES, REF_NAMES, VARIANT_MODES
 from sim.experiments import experiment_spec, loop_inputs
@@ -74,14 +73,11 @@ def _with_faults(meas, ref):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("precision", ["double", "float"])
-def test_st_wrapper_equals_the_c_wrapper_on_a_fault_sequence(recorded, c_libraries, params,
-                                                             design, precision):
+def test_st_wrapper_equals_the_c_wrapper_on_a_fault_sequence(recorded, c_libraries, precision):
     gains, modes, meas, ref = recorded
     meas, ref, cycles = _with_faults(meas, ref)
-    layouts = struct_layouts(design.controller_step.name_out())
-    files = render_st(precision)
-    wrapper = st_text(wrapper_block(layouts, params, precision, "test"))
-    program = Program(*(files[n].decode() for n in files if n.endswith(".st")), wrapper)
+    files = render_st(precision)          # the exported files, FB_Hydrosmc.st included
+    program = Program(*(files[n].decode() for n in files if n.endswith(".st")))
     fb = program.instance(WRAPPER_BLOCK)
     refused_gains = gains.copy()
     refused_gains[0] = -1.0                 # k0 <= 0: hydrosmc_set_params refuses it

@@ -7,14 +7,15 @@
   named as the C wrapper's struct fields (``codegen.wrapper.STEP_INPUTS``);
 * ``FB_HydrosmcInitialState.st``: the controller memory for a piston at rest
   (``controller_initial_state``, the C wrapper's start-up and restart state);
-* ``hydrosmc.xml``: both as one PLCopen XML project (:mod:`codegen.st.plcopen`);
+* ``FB_Hydrosmc.st``: the PLC wrapper around both (:mod:`codegen.st.wrapper`):
+  the guards, status word, drive enable, recovery and latching of
+  ``hydrosmc.c``, the block a PLC program calls once per cycle;
+* ``hydrosmc.xml``: all three as one PLCopen XML project (:mod:`codegen.st.plcopen`);
 * ``manifest.json``: what it was made from (parameter file and its sha256,
   CasADi version, precision) and the sha256 of every file, so the folder is
   one codegen owns (:func:`codegen.writer.check_output_folder`).
 
-Byte-identical on every run for the same inputs. The PLC wrapper
-(``FB_Hydrosmc``: the guards, status word and recovery of ``hydrosmc.c``) is
-not part of this export yet (docs/export.md, "What is not exported").
+Byte-identical on every run for the same inputs.
 """
 from __future__ import annotations
 
@@ -32,16 +33,24 @@ from ..emit import PRECISIONS
 from ..manifest import CASADI_VERSION, MANIFEST_NAME, build_manifest, relative_path, sha256_file
 from ..project import initial_state_function
 from ..safety import check_codegen_inputs
-from ..wrapper import FIELD_DOCS, INIT_DOCS, STATE_OUTPUT, STEP_INPUTS, check_step_signature
+from ..wrapper import (
+    FIELD_DOCS,
+    INIT_DOCS,
+    STATE_OUTPUT,
+    STEP_INPUTS,
+    check_guard_names,
+    check_step_signature,
+    struct_layouts,
+)
 from ..writer import check_output_folder, write_tree_atomically
 from .law import REAL_TYPES, function_block
 from .plcopen import project_xml
 from .pou import Pou, st_text
+from .wrapper import INITIAL_STATE_BLOCK, LAW_BLOCK, WRAPPER_BLOCK, wrapper_block
 
 LOG = logging.getLogger(__name__)
 
-LAW_BLOCK = "FB_HydrosmcLaw"
-INITIAL_STATE_BLOCK = "FB_HydrosmcInitialState"
+__all__ = ["INITIAL_STATE_BLOCK", "LAW_BLOCK", "WRAPPER_BLOCK", "render_st", "write_st"]
 PLCOPEN_FILE = "hydrosmc.xml"
 #: ST names of ``state_next``'s elements (``z0_next`` ...).
 NEXT_STATE_NAMES = tuple(f"{name}_next" for name in CONTROLLER_STATE_NAMES)
@@ -97,8 +106,12 @@ def render_st(precision: str = "double", params_path: str | Path | None = None
               f"sha256 {sha256_file(params_path)[:12]}")
     law, initial = law_blocks(design.controller_step, initial_state_function(params),
                               precision, source)
-    files = {f"{pou.name}.st": st_text(pou).encode("utf-8") for pou in (law, initial)}
-    files[PLCOPEN_FILE] = project_xml((law, initial), "hydrosmc",
+    check_guard_names()
+    wrapper = wrapper_block(struct_layouts(design.controller_step.name_out()), params,
+                            precision, source)
+    pous = (law, initial, wrapper)
+    files = {f"{pou.name}.st": st_text(pou).encode("utf-8") for pou in pous}
+    files[PLCOPEN_FILE] = project_xml(pous, "hydrosmc",
                                       f"casadi {CASADI_VERSION}").encode("utf-8")
     files[MANIFEST_NAME] = build_manifest(precision, {"params": [params_path]}, files, {})
     return files

@@ -63,6 +63,9 @@ from .law import REAL_TYPES, st_literal
 from .pou import Pou, Variable
 
 WRAPPER_BLOCK = "FB_Hydrosmc"
+#: The blocks it calls (codegen.st.project emits them under these names).
+LAW_BLOCK = "FB_HydrosmcLaw"
+INITIAL_STATE_BLOCK = "FB_HydrosmcInitialState"
 TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
 TEMPLATE = TEMPLATES / "FB_Hydrosmc.st.in"
 MONITOR_TEMPLATE = TEMPLATES / "FB_Hydrosmc_monitor.st.in"
@@ -149,8 +152,8 @@ def declarations(layouts: StructLayouts, params: Params, precision: str) -> tupl
             memory += [Variable(prefix + n, real, f"{text}: {FIELD_DOCS[n]}") for n, _ in fields]
         else:
             memory.append(Variable(name, FIELD_TYPES.get(name, typed(name, kind)), text))
-    memory += [Variable("law", "FB_HydrosmcLaw", "one controller sample"),
-               Variable("initial", "FB_HydrosmcInitialState", "the start-up state")]
+    memory += [Variable("law", LAW_BLOCK, "one controller sample"),
+               Variable("initial", INITIAL_STATE_BLOCK, "the start-up state")]
     temps = [Variable(n, t) for n, t in (
         ("faults", "DWORD"), ("balance_faults", "DWORD"), ("elapsed", "UDINT"),
         *((n, "BOOL") for n in ("reference_ok", "limited", "bridge", "x_ok", "a_ok", "b_ok")),
