@@ -17,8 +17,10 @@ def test_export_st_writes_its_folder_and_refuses_one_it_does_not_own(tmp_path, c
     out = tmp_path / "st"
     assert hydrosmc(["export", "st", "--precision", "float", "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == [
-        "FB_HydrosmcInitialState.st", "FB_HydrosmcLaw.st", "hydrosmc.xml", "manifest.json"]
+        "FB_Hydrosmc.st", "FB_HydrosmcInitialState.st", "FB_HydrosmcLaw.st", "hydrosmc.xml",
+        "manifest.json"]
     assert " : REAL;" in (out / "FB_HydrosmcLaw.st").read_text()
+    assert "enable : BOOL;" in (out / "FB_Hydrosmc.st").read_text()
     assert hydrosmc(["export", "st", "--precision", "float", "--out", str(out)]) == 0
     (out / "notes.txt").write_text("mine")
     refused(caplog, ["export", "st", "--out", str(out)], str(out))

@@ -42,6 +42,13 @@ from sim.controllers import WrapperController
 from sim.experiments import experiment_spec, loop_inputs, run_friction_id
 from sim.friction_id import identification_observer_gains, identifier_gains
 from sim.metrics import run_metrics
+from sim.plant import (
+    TRUTH_STATE_NAMES,
+    ShutoffValve,
+    build_actuated_step,
+    equilibrium_state,
+)
+from sim.plant.integration import composed_step
 from sim.setup import make_setup
 
 fmpy = pytest.importorskip("fmpy", reason="needs FMPy: pip install -e '.[test]'")
@@ -307,6 +314,45 @@ def test_the_controller_fmu_has_issue_12s_cycle_input_and_enable_output():
     by_name = controller_spec("double").variables.by_name()
     assert by_name["cycle"].causality == "input" and by_name["cycle"].counter
     assert by_name["enable"].causality == "output" and by_name["enable"].kind == "Int32"
+
+
+def test_the_plant_fmus_enable_closes_the_load_holding_valve(fmus, experiment_1):
+    """The plant FMU's ``enable`` input drives the truth's shut-off valve: with u held
+    at 0.5, dropping enable ramps the valve shut over its switching time and the
+    piston stops; each sample equals the simulator's step (``composed_step`` while
+    the valve is open, ``build_actuated_step`` at the ramp's opening otherwise)."""
+    setup = experiment_1[0]
+    plant = setup.plant
+    step, actuated = composed_step(plant.pieces, plant.truth), build_actuated_step(plant.truth)
+    h = plant.truth.sample_time / plant.truth.substeps
+    slave = Slave(fmus["plant", 3, "double"], "plant")
+    x_p0 = setup.params.stroke / 2
+    slave.set_real(slave.refs(["x_p0", "F_load0"]), [x_p0, 0.0])
+    inputs = {n for n, v in slave.variables.items() if v.causality == "input"}
+    assert {"u", "enable"} <= inputs and slave.variables["enable"].type == "Int32"
+    slave.start()
+    valve = ShutoffValve(plant.truth)
+    x = np.array(equilibrium_state(plant.truth, x_p0, 0.0), dtype=float)
+    vr_true = slave.refs([f"{n}_true" for n in TRUTH_STATE_NAMES])
+    u, closed_at, positions = 0.5, 30, []
+    for k in range(90):
+        enable = int(k < closed_at)
+        slave.set_real(slave.refs(["u", "F_load_ref"]), [u, 0.0])
+        slave.set_integer("enable", enable)
+        slave.step(k * plant.truth.sample_time, plant.truth.sample_time)
+        opening = valve(enable)
+        x = np.asarray((step(x, u, 0.0, plant.theta, h) if opening == 1.0
+                        else actuated(x, u, 0.0, opening, 1.0))).ravel()
+        fmu_x = np.array(slave.get_real(vr_true))
+        # the same operations in CasADi's evaluator and in the compiled C: rounding only
+        np.testing.assert_allclose(fmu_x, x, rtol=1e-9, atol=1e-12, err_msg=f"sample {k}")
+        positions.append(fmu_x[0])
+    slave.close()
+    ramp = int(np.ceil(1.0 / valve.rate))           # samples the valve needs to close
+    moving = positions[closed_at - 1] - positions[0]
+    held = positions[-1] - positions[closed_at + ramp]
+    assert moving > 1e-3                             # the open valve moved the piston
+    assert abs(held) < 1e-3 * moving                 # the closed one holds it
 
 
 @pytest.fixture(scope="module")

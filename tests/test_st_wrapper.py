@@ -1,7 +1,7 @@
 """The Structured Text port of the PLC wrapper against ``hydrosmc_step``, on a fault sequence.
 
-``FB_Hydrosmc`` as ``hydrosmc export st`` writes it (``codegen.st.wrapper``) runs in blark's parse tree
-(``support.st_oracle``) sample by sample next to the C wrapper through
+``FB_Hydrosmc`` as ``hydrosmc export st`` writes it (``codegen.st.wrapper``)
+runs in blark's parse tree (``support.st_oracle``) sample by sample next to the C wrapper through
 ctypes, on experiment 1's recorded readings (from 0.9 s: at rest, then the
 first motion) with faults injected: the cycle counter wrapping at 2^32, a
 repeated cycle, a bridged missed cycle and a second one too soon, a NaN

@@ -103,8 +103,8 @@ def constants(params: Params, precision: str) -> tuple[Variable, ...]:
     values = {n: _real_value(v, precision) for n, k, v, _ in guard_constants(params)
               if k == "real"}
     # HYDROSMC_NO_READING = POSITION_MAX + STROKE, evaluated in the C build's type
-    kind = np.float32 if precision == "float" else np.float64
-    no_reading = float(kind(values["POSITION_MAX"]) + kind(values["STROKE"]))
+    number = np.float32 if precision == "float" else np.float64
+    no_reading = float(number(values["POSITION_MAX"]) + number(values["STROKE"]))
     out += [Variable("SAFE_U", real, "valve command on a fault", st_literal(SAFE_U, precision)),
             Variable("MAX_FINITE", real, "largest finite value",
                      st_literal(MAX_FINITE[precision], precision)),

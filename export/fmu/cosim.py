@@ -13,8 +13,9 @@ the master, and it changes the loop:
   u_(k-1) over [t_k, t_k+1), a one-sample computation delay
   (``computation_delay = true``).
 
-Both are held bit for bit against the project's C loop in
-``tests/test_export_fmu.py``.
+The controller's ``enable`` goes to the plant's ``enable`` input (its
+load-holding shut-off valve) in the same ordering as u. Both are held bit
+for bit against the project's C loop in ``tests/test_export_fmu.py``.
 """
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ from design.controller import GAIN_NAMES, MODE_NAMES
 from sim.closed_loop import LoopInputs, LoopLog
 from sim.plant import SENSED_STATES, TRUTH_STATE_NAMES
 
-from .variables import NOISE_PREFIX, RETURN_CODE
+from .variables import ENABLE_INPUT, NOISE_PREFIX, RETURN_CODE
 
 ORDERINGS = ("gauss-seidel", "jacobi")
 #: Controller outputs logged by :func:`closed_loop`, as LoopLog fields.
@@ -109,6 +110,7 @@ class CosimLog:
     log: LoopLog
     status: np.ndarray          #: (N,) controller status word after each sample
     return_code: np.ndarray     #: (N,) hydrosmc_step's return value
+    enable: np.ndarray | None = None    #: (N,) the controller's drive enable (1 = open)
 
 
 def closed_loop(controller_fmu: str | Path, plant_fmu: str | Path, inputs: LoopInputs,
@@ -152,6 +154,9 @@ def closed_loop(controller_fmu: str | Path, plant_fmu: str | Path, inputs: LoopI
         estimates = np.zeros((n, len(_ESTIMATES)))
         status, codes = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
         counter = CYCLE_INPUT in ctl.variables      # the PLC's cycle counter (issue 12)
+        # the drive enable: the controller's output into the plant's shut-off valve
+        drives = ENABLE_INPUT in ctl.variables and ENABLE_INPUT in plant.variables
+        enable = np.ones(n, dtype=np.int64)
         for k in range(n):
             t = k * sample_time
             if counter:
@@ -160,11 +165,17 @@ def closed_loop(controller_fmu: str | Path, plant_fmu: str | Path, inputs: LoopI
             meas[k] = plant.get_real(vr_meas)
             x[k] = plant.get_real(vr_true)
             previous = ctl.get_real(vr_u)[0]        # the output of sample k-1 (0 before)
+            # enable of sample k-1; before the first step the valve is open, as in the C loop
+            previous_enable = enable[k - 1] if k else 1
             ctl.set_real(vr_ctl_in, [*meas[k], *inputs.reference[k]])
             ctl.step(t, sample_time)
             u[k] = ctl.get_real(vr_u)[0]
             applied[k] = u[k] if ordering == "gauss-seidel" else previous
             plant.set_real(vr_plant_in, [applied[k], inputs.load_reference[k]])
+            if drives:
+                enable[k] = ctl.get_integer(ENABLE_INPUT)
+                plant.set_integer(ENABLE_INPUT, int(enable[k]) if ordering == "gauss-seidel"
+                                  else int(previous_enable))
             plant.step(t, sample_time)
             estimates[k] = ctl.get_real(vr_estimates)
             status[k], codes[k] = ctl.get_integer("status"), ctl.get_integer(RETURN_CODE)
@@ -177,4 +188,4 @@ def closed_loop(controller_fmu: str | Path, plant_fmu: str | Path, inputs: LoopI
                   u_applied=applied,
                   **{field: estimates[:, i] for i, field in enumerate(_ESTIMATES.values())},
                   controller_state=np.zeros((n, 0)), controller=f"fmu-{ordering}")
-    return CosimLog(log, status, codes)
+    return CosimLog(log, status, codes, enable)

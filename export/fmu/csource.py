@@ -17,7 +17,7 @@ from string import Template
 
 from codegen.wrapper import c_literal
 
-from .variables import IDENTIFY_INPUT, RETURN_CODE, ModelVariables, Var
+from .variables import ENABLE_INPUT, IDENTIFY_INPUT, RETURN_CODE, ModelVariables, Var
 
 TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
 #: The generic glue and its interface, per FMI version.
@@ -178,13 +178,15 @@ def controller_hooks(model: ModelVariables) -> str:
 
 
 def plant_hooks(model: ModelVariables, symbols: dict[str, str], n_truth: int,
-                truth_names, theta, substeps: int) -> str:
+                truth_names, theta, substeps: int, shutoff_rate: float) -> str:
     """``fmu_model_plant.c``: the truth plant's step, sensors and rest state.
 
-    ``symbols`` maps ``step``/``sensors``/``equilibrium`` to the generated C symbols;
-    ``theta`` (the truth's run-time values, sim/plant/runtime.py) becomes a
-    read-only table and the step length ``tau / substeps`` is computed in C, as
-    the C loop computes it.
+    ``symbols`` maps ``step``/``sensors``/``equilibrium``/``actuated`` to the
+    generated C symbols; ``theta`` (the truth's run-time values,
+    sim/plant/runtime.py) becomes a read-only table and the step length
+    ``tau / substeps`` is computed in C, as the C loop computes it.
+    ``shutoff_rate`` [1/sample] is how far the shut-off valve's opening moves
+    per sample (:class:`sim.plant.ShutoffValve`).
     """
     v = model.by_name()
     step_inputs, noise = model.groups["inputs"], model.groups["noise"]
@@ -194,6 +196,7 @@ def plant_hooks(model: ModelVariables, symbols: dict[str, str], n_truth: int,
     return Template((TEMPLATES / "plant.c.in").read_text(encoding="utf-8")).substitute(
         **symbols, x_p0=slot(v["x_p0"]), f_load0=slot(v["F_load0"]),
         u=slot(v[step_inputs[0]]), load=slot(v[step_inputs[1]]), n_truth=n_truth,
+        enable=slot(v[ENABLE_INPUT]), shutoff_rate=c_literal(shutoff_rate, "double"),
         n_meas=len(noise), n_theta=len(theta), substeps=substeps,
         theta=", ".join(repr(float(t)) for t in theta) or "0.0",
         read_noise="\n".join(f"  noise[{i}] = {slot(v[n])};" for i, n in enumerate(noise)),
@@ -211,6 +214,7 @@ def plant_private(symbols, n_truth: int) -> str:
         "#define FMU_MAX(a, b) (((a) > (b)) ? (a) : (b))",
         "typedef struct {",
         f"  double x[{n_truth}];            /* truth state */",
+        "  double opening;             /* load-holding shut-off valve, 1 = open */",
         f"  const casadi_real *arg[{largest('ARG')}];",
         f"  casadi_real *res[{largest('RES')}];",
         f"  casadi_int iw[{largest('IW')}];",

@@ -37,6 +37,8 @@ from sim.plant import (
     DEFAULT_TRUTH_FILE,
     N_TRUTH,
     TRUTH_STATE_NAMES,
+    ShutoffValve,
+    build_actuated_step,
     build_truth_plant,
     equilibrium_state,
     load_truth_params,
@@ -133,23 +135,29 @@ def plant_spec(machine: str | Path | None = None) -> ModelSpec:
                               ["x_p0", "F_load0"], ["x_truth"])
     # one plain SX unit of the step: the C loop's pieces, theta and h as inputs
     step = composed_step(plant.pieces, plant.truth)
-    functions = (step, plant.sensors, equilibrium)
+    # the step with the load-holding shut-off valve's opening (spool free):
+    # used while the valve is not fully open (enable dropped), the step above
+    # while it is, so a healthy run stays the C loop's bit for bit
+    actuated = build_actuated_step(plant.truth)
+    functions = (step, plant.sensors, equilibrium, actuated)
     sources = {n: c for n, c in emit_sources(functions, "double", PLANT_PREFIX).items()
                if n.endswith((".c", ".h"))}
     symbols = {key: PLANT_PREFIX + f.name()
-               for key, f in zip(("step", "sensors", "equilibrium"), functions, strict=True)}
+               for key, f in zip(("step", "sensors", "equilibrium", "actuated"), functions,
+                                 strict=True)}
     variables = plant_variables(params, truth, step.name_in()[1:3],
                                 plant.sensors.name_in()[1])
     c_file = Path(next(n for n in sources if n.endswith(".c")))
     return ModelSpec(
         identifier=PLANT_ID, name="hydrosmc truth plant",
         description=("Truth plant of the hydrosmc simulator (servo valve, chambers, friction, "
-                     "end stops, load cylinder, transducers and ADC) of "
+                     "end stops, load cylinder, load-holding shut-off valve, transducers and "
+                     "ADC) of "
                      f"{relative_path(truth_path or DEFAULT_TRUTH_FILE)}; RK4 substeps inside "
                      f"each {truth.sample_time!r} s sample"),
         sample_time=truth.sample_time, variables=variables, sources=sources,
         source_flags=(*unit_flags(c_file, "double"), *SIMULATION_FLAGS),
         hooks=plant_hooks(variables, symbols, N_TRUTH, TRUTH_STATE_NAMES, plant.theta,
-                          int(plant.truth.substeps or 0)),
+                          int(plant.truth.substeps or 0), ShutoffValve(plant.truth).rate),
         private=plant_private(tuple(symbols.values()), N_TRUTH),
         includes=tuple(f"{symbol}.h" for symbol in symbols.values()))

@@ -67,6 +67,9 @@ IDENTIFIER_STATE_DOCS = {
     "F_c0_hat": "identified Coulomb friction F_c0, Eq. (21) [N]",
 }
 NOISE_PREFIX = "noise_"
+#: The plant's drive-enable input: the controller's ``enable`` output (the
+#: wrapper's ``hydrosmc_output.enable``) drives the load-holding shut-off valve.
+ENABLE_INPUT = "enable"
 
 
 @dataclass(frozen=True)
@@ -225,6 +228,10 @@ def plant_variables(params: Params, truth: TruthParams, step_inputs, sensor_nois
     for name in step_inputs:
         description, unit = split_unit(docs[name])
         variables.append(Var(name, "Float64", "input", "continuous", 0.0, unit, description))
+    description, _ = split_unit(FIELD_DOCS[ENABLE_INPUT])
+    variables.append(Var(ENABLE_INPUT, "Int32", "input", "discrete", 1, None,
+                         description + "; held over the sample, the seat valve ramps over "
+                         f"its switching time ({truth.shutoff_switching_time!r} s)"))
     noise = tuple(f"{NOISE_PREFIX}{name}" for name in SENSED_STATES)
     for name, sensed in zip(noise, SENSED_STATES, strict=True):
         variables.append(Var(name, "Float64", "input", "continuous", 0.0, "V",

@@ -5,7 +5,8 @@
   controller (``--plant``: of the simulator's truth plant), FMI 3.0 unless
   ``--fmi 2``; needs FMPy for the FMI headers (``pip install -e '.[export]'``).
 * ``hydrosmc export st [--machine DIR] [--precision double|float] --out DIR``:
-  the law as IEC 61131-3 Structured Text function blocks and PLCopen XML.
+  the controller (the PLC wrapper FB_Hydrosmc around the law) as IEC 61131-3
+  Structured Text function blocks and PLCopen XML.
 
 How to use either in a master tool or a PLC IDE: docs/export.md.
 """
@@ -35,9 +36,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
                      help="FMI version (default: 3)")
     fmu.add_argument("--plant", action="store_true",
                      help="the simulator's truth plant instead of the controller")
-    st = sub.add_parser("st", help="the law as IEC 61131-3 Structured Text and PLCopen XML",
-                        description="FB_HydrosmcLaw and FB_HydrosmcInitialState as .st files "
-                                    "and one PLCopen XML project.")
+    st = sub.add_parser("st", help="the controller as IEC 61131-3 Structured Text and PLCopen "
+                                   "XML",
+                        description="FB_Hydrosmc (the PLC wrapper: guards, status, enable, "
+                                    "recovery), FB_HydrosmcLaw and FB_HydrosmcInitialState as "
+                                    ".st files and one PLCopen XML project.")
     st.add_argument("--out", type=Path, required=True, metavar="DIR")
     for each in (fmu, st):
         each.add_argument("--machine", type=Path, default=None, metavar="DIR",
