@@ -334,7 +334,7 @@ def test_the_plant_fmus_enable_closes_the_load_holding_valve(fmus, experiment_1)
     valve = ShutoffValve(plant.truth)
     x = np.array(equilibrium_state(plant.truth, x_p0, 0.0), dtype=float)
     vr_true = slave.refs([f"{n}_true" for n in TRUTH_STATE_NAMES])
-    u, closed_at, positions = 0.5, 30, []
+    u, closed_at, speeds = 0.5, 30, []
     for k in range(90):
         enable = int(k < closed_at)
         slave.set_real(slave.refs(["u", "F_load_ref"]), [u, 0.0])
@@ -346,13 +346,14 @@ def test_the_plant_fmus_enable_closes_the_load_holding_valve(fmus, experiment_1)
         fmu_x = np.array(slave.get_real(vr_true))
         # the same operations in CasADi's evaluator and in the compiled C: rounding only
         np.testing.assert_allclose(fmu_x, x, rtol=1e-9, atol=1e-12, err_msg=f"sample {k}")
-        positions.append(fmu_x[0])
+        speeds.append(fmu_x[1])
     slave.close()
-    ramp = int(np.ceil(1.0 / valve.rate))           # samples the valve needs to close
-    moving = positions[closed_at - 1] - positions[0]
-    held = positions[-1] - positions[closed_at + ramp]
-    assert moving > 1e-3                             # the open valve moved the piston
-    assert abs(held) < 1e-3 * moving                 # the closed one holds it
+    moving = speeds[closed_at - 1]
+    assert moving > 0.1                              # the open valve drives the piston [m/s]
+    assert valve.opening == 0.0
+    # the shut valve stops it: what is left after the ramp is the truth's creep,
+    # under 0.1 % of the speed it had (0.04 % at the end of this run)
+    assert abs(speeds[-1]) < 1e-3 * moving
 
 
 @pytest.fixture(scope="module")
