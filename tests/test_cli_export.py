@@ -8,6 +8,8 @@ import pytest
 from test_cli_refusals import refused
 
 from codegen.manifest import sha256_file
+from codegen.st.law import st_literal
+from design import load_params
 from hydrosmc.cli import main as hydrosmc
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "mobile_boom" / "datasheet.toml"
@@ -61,3 +63,7 @@ def test_a_machine_gets_its_own_fmus_and_st(tmp_path, caplog):
                          str(tmp_path / "st")]) == 0
     law = (tmp_path / "st" / "FB_HydrosmcLaw.st").read_text()
     assert sha256_file(machine / "params.toml")[:12] in law      # the machine's own law
+    # ... and its own wrapper: the guards' bounds from its parameter file
+    wrapper = (tmp_path / "st" / "FB_Hydrosmc.st").read_text()
+    stroke = st_literal(load_params(machine / "params.toml").stroke, "double")
+    assert f"STROKE : LREAL := {stroke};" in wrapper
