@@ -120,6 +120,11 @@ def constants(params: Params, precision: str) -> tuple[Variable, ...]:
     return tuple(out)
 
 
+def _bool_doc(text: str, type_name: str) -> str:
+    """A C flag's description for its ``BOOL`` (``nonzero`` is ``TRUE`` there)."""
+    return text.replace("nonzero", "TRUE", 1) if type_name == "BOOL" else text
+
+
 def declarations(layouts: StructLayouts, params: Params, precision: str) -> tuple:
     """The declaration sections of ``FB_Hydrosmc``, from the wrapper's layouts."""
     real = REAL_TYPES[precision]
@@ -133,7 +138,8 @@ def declarations(layouts: StructLayouts, params: Params, precision: str) -> tupl
               Variable("set_params", "BOOL", "request: hydrosmc_set_params with the "
                                              "parameters below, before this call's sample"),
               Variable("x_p0", real, INIT_DOCS["x_p0"])]
-    inputs += [Variable(n, typed(n, k), FIELD_DOCS[n]) for n, k in layouts.input]
+    inputs += [Variable(n, typed(n, k), _bool_doc(FIELD_DOCS[n], typed(n, k)))
+               for n, k in layouts.input]
     inputs += [Variable(n, real, FIELD_DOCS[n], st_literal(gains[n], precision))
                for n, _ in layouts.params]
     outputs = [Variable(n, "DWORD" if n == "status" else FIELD_TYPES.get(n, typed(n, k)),
@@ -151,7 +157,8 @@ def declarations(layouts: StructLayouts, params: Params, precision: str) -> tupl
             prefix = "p_" if kind == "params" else "s_"
             memory += [Variable(prefix + n, real, f"{text}: {FIELD_DOCS[n]}") for n, _ in fields]
         else:
-            memory.append(Variable(name, FIELD_TYPES.get(name, typed(name, kind)), text))
+            kind_st = FIELD_TYPES.get(name, typed(name, kind))
+            memory.append(Variable(name, kind_st, _bool_doc(text, kind_st)))
     memory += [Variable("law", LAW_BLOCK, "one controller sample"),
                Variable("initial", INITIAL_STATE_BLOCK, "the start-up state")]
     temps = [Variable(n, t) for n, t in (
