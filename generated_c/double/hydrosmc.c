@@ -63,7 +63,7 @@ static uint32_t hydrosmc_params_word(const unsigned char *bytes, uint32_t index)
 }
 
 /* Written out word by word (the loop it replaces was not unrolled at -O2). */
-static uint32_t hydrosmc_params_checksum(const hydrosmc_params *params) {
+static inline uint32_t hydrosmc_params_checksum(const hydrosmc_params *params) {
   const unsigned char *bytes = (const unsigned char *) params;
   uint32_t sum = HYDROSMC_FNV_OFFSET;
   sum = (sum ^ hydrosmc_params_word(bytes, 0u)) * HYDROSMC_FNV_PRIME;
@@ -221,7 +221,7 @@ static uint32_t hydrosmc_reference(hydrosmc_controller *ctl, const hydrosmc_inpu
       && ((hydrosmc_abs(x_d - ctl->last_x_d) <= HYDROSMC_JUMP_BOUND)
           || !(ctl->last_x_d < HYDROSMC_NO_READING));
   uint32_t status = 0u;
-  ctl->last_x_d = isfinite(x_d) ? x_d : HYDROSMC_NO_READING;
+  ctl->last_x_d = (valid || isfinite(x_d)) ? x_d : HYDROSMC_NO_READING;   /* valid: finite */
   if (ctl->ref_holding != 0u) {
     if (valid && (hydrosmc_abs(x_d - ctl->ref_hold) <= HYDROSMC_JUMP_BOUND)) {
       ctl->ref_holding = 0u;
@@ -313,8 +313,10 @@ static uint32_t hydrosmc_monitor(hydrosmc_controller *ctl, hydrosmc_real x_p, hy
     drop_A = HYDROSMC_SUPPLY_PRESSURE - mean_A;
     drop_B = mean_B - HYDROSMC_TANK_PRESSURE;
   }
-  root_A = sqrt((drop_A > HYDROSMC_ZERO) ? drop_A : HYDROSMC_ZERO);
-  root_B = sqrt((drop_B > HYDROSMC_ZERO) ? drop_B : HYDROSMC_ZERO);
+  /* The argument is +0 or positive, so the |.| changes no bit; it tells the
+   * compiler the root cannot fail (no errno test and library call left). */
+  root_A = sqrt(hydrosmc_abs((drop_A > HYDROSMC_ZERO) ? drop_A : HYDROSMC_ZERO));
+  root_B = sqrt(hydrosmc_abs((drop_B > HYDROSMC_ZERO) ? drop_B : HYDROSMC_ZERO));
   f_A = HYDROSMC_FLOW_GAIN_A * opening * root_A;
   f_B = -HYDROSMC_FLOW_GAIN_B * opening * root_B;
   e_A = (dx + c_A) - f_A;
@@ -378,16 +380,31 @@ static uint32_t hydrosmc_monitor(hydrosmc_controller *ctl, hydrosmc_real x_p, hy
 static uint32_t hydrosmc_model_faults(hydrosmc_controller *ctl, const hydrosmc_input *input,
                                       int bridge) {
   uint32_t faults = 0u;
-  const hydrosmc_real samples = (bridge != 0) ? HYDROSMC_TWO : HYDROSMC_ONE;
-  if (!(hydrosmc_abs(input->x_p - ctl->last_x_p) <= (samples * HYDROSMC_JUMP_BOUND))) {
+  /* the bound of one or two samples, folded at compile time (2 J and 1 J are exact) */
+  hydrosmc_real bound = HYDROSMC_JUMP_BOUND;
+  uint32_t left = 1u;
+  if (bridge != 0) {
+    bound = HYDROSMC_TWO * HYDROSMC_JUMP_BOUND;
+    left = 2u;
+  }
+  if (!(hydrosmc_abs(input->x_p - ctl->last_x_p) <= bound)) {
     faults |= HYDROSMC_STATUS_POSITION_JUMP;
   }
-  if (bridge != 0) {
-    faults |= hydrosmc_monitor(ctl, 0.5 * (ctl->last_x_p + input->x_p),
-                               0.5 * (ctl->last_p_A + input->p_A),
-                               0.5 * (ctl->last_p_B + input->p_B));
+  /* One call site in a loop (the missed sample's half first, then this one),
+   * so the compiler inlines the monitor into the step: no call, no register
+   * saves on the normal path. */
+  while (left > 0u) {
+    hydrosmc_real x_p = input->x_p;
+    hydrosmc_real p_A = input->p_A;
+    hydrosmc_real p_B = input->p_B;
+    if (left == 2u) {
+      x_p = 0.5 * (ctl->last_x_p + x_p);
+      p_A = 0.5 * (ctl->last_p_A + p_A);
+      p_B = 0.5 * (ctl->last_p_B + p_B);
+    }
+    faults |= hydrosmc_monitor(ctl, x_p, p_A, p_B);
+    left -= 1u;
   }
-  faults |= hydrosmc_monitor(ctl, input->x_p, input->p_A, input->p_B);
   return faults;
 }
 
@@ -598,8 +615,8 @@ static uint32_t hydrosmc_memory_faults(hydrosmc_controller *ctl, int *failed) {
   uint32_t fault = 0u;
   if (!((hydrosmc_state_valid(&ctl->state) != 0) && isfinite(hydrosmc_bookkeeping_sum(ctl))
         && (hydrosmc_abs(ctl->last_u) <= HYDROSMC_ONE)
-        && (ctl->valid_samples <= HYDROSMC_RECOVERY_SAMPLES) && (ctl->recovering <= 1u)
-        && (ctl->cycle_known <= 1u) && (ctl->ref_holding <= 1u)
+        && (ctl->valid_samples <= HYDROSMC_RECOVERY_SAMPLES)
+        && ((ctl->recovering | ctl->cycle_known | ctl->ref_holding) <= 1u)   /* each 0 or 1 */
         && (ctl->bridge_gap <= HYDROSMC_BRIDGE_SPACING))) {
     fault = HYDROSMC_STATUS_MEMORY;
     if (hydrosmc_initial_state(&ctl->state, HYDROSMC_SOFT_MIN) != 0) {
@@ -637,7 +654,7 @@ static int32_t hydrosmc_fault(hydrosmc_controller *ctl, hydrosmc_output *output,
 static uint32_t hydrosmc_info_status(const hydrosmc_input *input, const hydrosmc_output *output) {
   uint32_t status = 0u;
   const hydrosmc_real force = hydrosmc_hydraulic_force(input->p_A, input->p_B);
-  if (!((output->u_unsat >= -HYDROSMC_ONE) && (output->u_unsat <= HYDROSMC_ONE))) {
+  if (!(hydrosmc_abs(output->u_unsat) <= HYDROSMC_ONE)) {   /* |.| exact: -1 <= u <= 1 */
     status |= HYDROSMC_STATUS_SATURATED;
   }
   if ((hydrosmc_pushing_at_limit(force) != 0) || (hydrosmc_pulling_at_limit(force) != 0)) {
@@ -690,7 +707,6 @@ static uint32_t hydrosmc_evaluate(hydrosmc_controller *ctl, const hydrosmc_input
   casadi_int iw[HYDROSMC_SZ_IW];
   casadi_real w[HYDROSMC_SZ_W];
   casadi_real meas[3];
-  casadi_real ref[3];
   casadi_real state[6];
   casadi_real gains[9];
   casadi_real modes[3];
@@ -698,9 +714,6 @@ static uint32_t hydrosmc_evaluate(hydrosmc_controller *ctl, const hydrosmc_input
   meas[0] = input->x_p;
   meas[1] = input->p_A;
   meas[2] = input->p_B;
-  ref[0] = reference[0];
-  ref[1] = reference[1];
-  ref[2] = reference[2];
   state[0] = ctl->state.z0;
   state[1] = ctl->state.z1;
   state[2] = ctl->state.z2;
@@ -720,7 +733,7 @@ static uint32_t hydrosmc_evaluate(hydrosmc_controller *ctl, const hydrosmc_input
   modes[1] = (input->friction_compensation != 0) ? 1.0 : 0.0;
   modes[2] = (input->velocity_from_filter != 0) ? 1.0 : 0.0;
   arg[0] = meas;
-  arg[1] = ref;
+  arg[1] = reference;
   arg[2] = state;
   arg[3] = gains;
   arg[4] = modes;
@@ -759,17 +772,15 @@ static uint32_t hydrosmc_evaluate(hydrosmc_controller *ctl, const hydrosmc_input
   return 0u;
 }
 
-/* The controller over a bridged missed cycle: one step on the readings
- * interpolated to the missed sample (its outputs are not sent: the valve held
- * the previous command), so the observer integrates over the elapsed time. */
-static uint32_t hydrosmc_bridge(hydrosmc_controller *ctl, const hydrosmc_input *input,
-                                const hydrosmc_real *reference, int *limited) {
-  hydrosmc_input missed = *input;
-  hydrosmc_output discarded;
-  missed.x_p = 0.5 * (ctl->last_x_p + input->x_p);
-  missed.p_A = 0.5 * (ctl->last_p_A + input->p_A);
-  missed.p_B = 0.5 * (ctl->last_p_B + input->p_B);
-  return hydrosmc_evaluate(ctl, &missed, reference, &discarded, limited);
+/* The readings interpolated to a bridged missed sample: the controller takes
+ * one step on them (its outputs are not sent: the valve held the previous
+ * command), so the observer integrates over the elapsed time. */
+static void hydrosmc_missed_input(const hydrosmc_controller *ctl, const hydrosmc_input *input,
+                                  hydrosmc_input *missed) {
+  *missed = *input;
+  missed->x_p = 0.5 * (ctl->last_x_p + input->x_p);
+  missed->p_A = 0.5 * (ctl->last_p_A + input->p_A);
+  missed->p_B = 0.5 * (ctl->last_p_B + input->p_B);
 }
 
 /* Everything from the first valid reading on: restart or model checks,
@@ -777,6 +788,9 @@ static uint32_t hydrosmc_bridge(hydrosmc_controller *ctl, const hydrosmc_input *
 static int32_t hydrosmc_control(hydrosmc_controller *ctl, const hydrosmc_input *input,
                                 hydrosmc_output *output, uint32_t status, int bridge) {
   hydrosmc_real reference[3];
+  hydrosmc_input missed;
+  hydrosmc_output discarded;
+  uint32_t left;
   uint32_t faults;
   uint32_t flags = status;
   int limited = 0;
@@ -799,12 +813,23 @@ static int32_t hydrosmc_control(hydrosmc_controller *ctl, const hydrosmc_input *
   if ((flags & HYDROSMC_STATUS_MEMORY) != 0u) {
     return hydrosmc_fault(ctl, output, flags);
   }
+  left = 1u;
   if (bridge != 0) {
-    faults = hydrosmc_bridge(ctl, input, reference, &limited);
     flags |= HYDROSMC_STATUS_CYCLE_BRIDGED;
+    left = 2u;
   }
-  if (faults == 0u) {
-    faults = hydrosmc_evaluate(ctl, input, reference, output, &limited);
+  /* The missed sample first (its outputs discarded), then this one, unless
+   * the first failed: one call site, so the evaluation is inlined. */
+  while ((left > 0u) && (faults == 0u)) {
+    const hydrosmc_input *sample = input;
+    hydrosmc_output *result = output;
+    if (left == 2u) {
+      hydrosmc_missed_input(ctl, input, &missed);
+      sample = &missed;
+      result = &discarded;
+    }
+    faults = hydrosmc_evaluate(ctl, sample, reference, result, &limited);
+    left -= 1u;
   }
   if (faults == HYDROSMC_STATUS_EVALUATION) {
     hydrosmc_safe_output(output, flags | HYDROSMC_STATUS_EVALUATION, 0);
