@@ -38,12 +38,12 @@ from sim.plant import (
     N_TRUTH,
     TRUTH_STATE_NAMES,
     ShutoffValve,
-    build_actuated_step,
     build_truth_plant,
     equilibrium_state,
     load_truth_params,
 )
 from sim.plant.integration import composed_step
+from sim.plant.model import actuated_step_with_theta
 from sim.setup import check_c_matches
 
 from .csource import (
@@ -138,7 +138,7 @@ def plant_spec(machine: str | Path | None = None) -> ModelSpec:
     # the step with the load-holding shut-off valve's opening (spool free):
     # used while the valve is not fully open (enable dropped), the step above
     # while it is, so a healthy run stays the C loop's bit for bit
-    actuated = build_actuated_step(plant.truth)
+    actuated, _, _ = actuated_step_with_theta(plant.truth)
     functions = (step, plant.sensors, equilibrium, actuated)
     sources = {n: c for n, c in emit_sources(functions, "double", PLANT_PREFIX).items()
                if n.endswith((".c", ".h"))}
