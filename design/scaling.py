@@ -1,7 +1,7 @@
 """How the paper's experiments scale to another machine: the one definition of the rules.
 
 The paper's experiments are in metres and newtons of its 0.47 m, 1.2 kN
-bench; on another machine they are meaningless. The scaled ones (issue 11)
+bench; on another machine they are meaningless. The scaled ones
 keep their shape and set their size from the machine (SI):
 
 * the sine-squared move covers :data:`MOVE_FRACTION` of the stroke about

@@ -1,7 +1,7 @@
 """The paper's experiments on truth plants whose friction differs from the parameter file.
 
 Seal friction drops with temperature and wear and rises with new seals, so
-the loop must not depend on it (issue 17 of the project's tracker: "the loop
+the loop must not depend on it ("the loop
 must not need friction to be stable"). :func:`friction_grid` runs a load
 experiment on the truth plant with its friction scaled by each factor
 (``[mismatch] friction_factor``: Coulomb, static and viscous together), with

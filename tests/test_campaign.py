@@ -1,5 +1,5 @@
 """hydrosmc campaign: file checks, a 20-run campaign locally, on a Dask LocalCluster,
-and resumed after an interruption (issue 14), all with the same doubles."""
+and resumed after an interruption, all with the same doubles."""
 from __future__ import annotations
 
 import json
@@ -183,7 +183,7 @@ def test_a_load_bandwidth_grid_builds_its_own_loop_once(tmp_path):
 
 
 def test_every_campaign_file_of_the_docs_parses():
-    """campaigns/*.toml (docs/robustness.md runs them) and the issue's minimal file."""
+    """campaigns/*.toml (docs/robustness.md runs them), the minimal file included."""
     from pathlib import Path
 
     from sim.campaign import load_campaign

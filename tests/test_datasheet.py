@@ -59,7 +59,8 @@ def test_paper_datasheet_gives_table_1():
     machine = params_from_datasheet(read_datasheet(PAPER))
     for name in TABLE_1:
         expected, value = getattr(table, name), getattr(machine, name)
-        # 0.5 %: the issue's acceptance (alpha 0.609375 vs 0.6094, c_v 4.267e-8 vs 4.27e-8)
+        # 0.5 %: the datasheet's acceptance, docs/your-machine.md
+        # (alpha 0.609375 vs 0.6094, c_v 4.267e-8 vs 4.27e-8)
         assert value == pytest.approx(expected, rel=5e-3, abs=1e-300), name
 
 
@@ -137,7 +138,7 @@ def test_a_warning_is_not_a_refusal():
 
 
 def test_conversion_fills_design_keys_as_soon_as_the_schema_has_them(monkeypatch):
-    """Issue 17's keys ([valve] dynamics, [observer] noise) are written from the datasheet."""
+    """The valve-aware law's keys ([valve] dynamics, [observer] noise) come from the datasheet."""
     ds = read_datasheet(PAPER)
     real = conversion.schema_keys()
     future = {**real, "valve_natural_frequency": ("valve.natural_frequency_hz", 2 * math.pi),

@@ -183,11 +183,11 @@ def test_the_fmu_is_byte_identical_when_built_again(tmp_path):
     assert first.read_bytes() == second.read_bytes()
 
 
-# ---------------------------------------------------------------- a wrapper of issue 12's shape
+# ---------------------------------------------------------------- a wrapper with a cycle counter
 
 _STUB_STEP = """
 int32_t hydrosmc_step(hydrosmc_controller *ctl, const hydrosmc_input *in, hydrosmc_output *out) {
-  /* a missed or repeated cycle is counted, as issue 12's wrapper will flag it */
+  /* a missed or repeated cycle is counted, as a fault-detecting wrapper flags it */
   if ((ctl->started != 0u) && (in->cycle != ctl->last_cycle + 1u)) {
     ctl->missed += 1u;
   }
@@ -233,7 +233,7 @@ def _stub_sources(layouts: StructLayouts) -> dict[str, bytes]:
 
 def test_a_new_wrapper_field_appears_and_the_cycle_counter_follows_sub_steps(
         monkeypatch, tmp_path, params):
-    """A wrapper with a cycle-counter input and a new output (the shape issue 12
+    """A wrapper with a cycle-counter input and a new output (the shape a fault-detecting wrapper
     gives it): both appear in the FMU without an edit to export/, and a step of
     n samples hands the counter + 0 .. n-1 to the n samples."""
     monkeypatch.setitem(FIELD_DOCS, "cycle", "PLC cycle counter")

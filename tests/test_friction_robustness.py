@@ -28,7 +28,7 @@ pytestmark = pytest.mark.slow
 
 EXPERIMENTS = ("sine-squared", "sinusoidal")
 CASES = cases(EXPERIMENTS)
-#: Acceptance bounds of issue 17 (docs/cascade.md quotes them).
+#: Acceptance bounds of the friction campaign (docs/cascade.md quotes them).
 RATIO, SATURATION, STANDSTILL_PP, VELOCITY_RMS, LOAD_SHARE = 1.5, 0.05, 1e-4, 15e-3, 0.028
 
 

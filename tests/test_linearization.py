@@ -266,7 +266,7 @@ def test_erratum_12b_printed_term_has_wrong_unit():
 
 
 def test_linear_filter_loop_is_stable_with_the_stiffness_residual_kept():
-    """Issue 14: the "+36.8 +- 123.6j" of the docs came from dropping K_h (v - v_hat)."""
+    """The "+36.8 +- 123.6j" of the docs came from dropping K_h (v - v_hat)."""
     from design import load_params
     from design.analysis.linear_filter_loop import poles
 

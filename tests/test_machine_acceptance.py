@@ -1,4 +1,4 @@
-"""Acceptance of the designed gains on every shipped example machine (issue 11, issue 17).
+"""Acceptance of the designed gains on every shipped example machine (docs/gain-design.md).
 
 Each example's machine folder (``hydrosmc machine new``, which designs the
 gains, then ``hydrosmc codegen --machine``), its truth plant and generated C:
@@ -8,7 +8,7 @@ gains, then ``hydrosmc codegen --machine``), its truth plant and generated C:
   samples saturated, no end-stop contact, and at least 3x less RMS error than
   the no-compensation variant; the same with the truth plant's mass x1.3,
   bulk modulus x0.7 and friction x0.5 and x2;
-* issue 17's friction campaign on both of its experiments: truth friction
+* the friction campaign of docs/cascade.md on both of its experiments: truth friction
   x0 .. x2, compensation nominal or matching: RMS at most 1.5x the nominal
   case's, at most 5 % saturated, no limit cycle at rest above 0.1 mm
   peak-to-peak. Two readings of those bounds on a machine (docs/gain-design.md):
@@ -44,14 +44,14 @@ pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = sorted(p.parent.name for p in (ROOT / "examples").glob("*/datasheet.toml"))
-#: Issue 11's bounds: RMS and max error (shares of the move), saturation, gain over
-#: the no-compensation variant.
+#: The machine bounds (docs/gain-design.md): RMS and max error (shares of the
+#: move), saturation, gain over the no-compensation variant.
 RMS_SHARE, MAX_SHARE, SATURATION, IMPROVEMENT = 0.02, 0.05, 0.10, 3.0
-#: Issue 17's bounds.
+#: The friction-campaign bounds (docs/cascade.md).
 RATIO, GRID_SATURATION, STANDSTILL_PP = 1.5, 0.05, 1e-4
 #: RMS errors below this many position-reading RMS errors are at the sensor's resolution.
 SENSOR_FLOOR = 2.0
-#: Truth-plant mismatches the designed gains must survive (issue 11).
+#: Truth-plant mismatches the designed gains must survive (docs/gain-design.md).
 MISMATCHES = {"nominal": {}, "mass x1.3": {"moving_mass_factor": 1.3},
               "bulk modulus x0.7": {"bulk_modulus_factor": 0.7},
               "friction x0.5": {"friction_factor": 0.5}, "friction x2": {"friction_factor": 2.0}}

@@ -3,7 +3,7 @@
 The rule (design/numeric_range.py, docs/safety.md "Parameter refusals"):
 every value and every derived quantity within [sqrt(R_min), sqrt(R_max)] of
 single precision at load time, of the target precision at code generation.
-The issue's cases (bulk modulus 1e308, sample time 1e300, piston area 1e308)
+The refused cases (bulk modulus 1e308, sample time 1e300, piston area 1e308)
 are refused naming the key; a value that is fine alone but gives an
 unrepresentable product is refused naming every key of the product; and at
 the edge of the rule the float controller still never reports NUMERIC.

@@ -5,7 +5,7 @@ at every instruction of A's hydrosmc_step a forked copy of the process runs
 a whole step of controller B inside A's step (as an interrupt or a higher
 priority task would) and checks that both results equal the runs apart, bit
 for bit. With static work memory shared by the two (the wrapper before
-issue 13) most interleavings corrupt both. x86-64 Linux only (the trap flag
+the re-entrant rewrite) most interleavings corrupt both. x86-64 Linux only (the trap flag
 and the signal context are machine specific).
 """
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The Structured Text port of the PLC wrapper against ``hydrosmc_step``, on a fault sequence.
 
 ``FB_Hydrosmc`` (``codegen.st.wrapper``, not exported yet: it follows the C
-wrapper issue 12 is rewriting) runs in blark's parse tree
+wrapper as it stands) runs in blark's parse tree
 (``support.st_oracle``) sample by sample next to the C wrapper through
 ctypes, on experiment 1's recorded readings with faults injected: a NaN
 reading, a pressure out of band, a bad reference, a position jump, an

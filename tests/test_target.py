@@ -28,7 +28,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.skipif(bool(tgt.missing_tools()), re
 
 #: What the float build may leave to the C library: IEEE 754 rounds these correctly.
 CORRECTLY_ROUNDED_FLOAT = {"sqrtf", "fabsf", "fminf", "fmaxf", "copysignf"}
-M4F_INSTRUCTION_BUDGET = 1000      # per hydrosmc_step, issue 13's goal
+M4F_INSTRUCTION_BUDGET = 1000      # per hydrosmc_step, the embedded budget (docs/codegen.md)
 
 
 @pytest.fixture(scope="module")

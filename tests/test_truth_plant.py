@@ -564,7 +564,7 @@ def test_experiment_1_exercises_the_plant(experiment1_replays, truth):
 
 @pytest.mark.slow   # experiment 1 replayed with CVODES and with the two-regime step
 def test_two_regime_step_agrees_with_cvodes_on_experiment_1(params, truth, experiment1_replays):
-    """The cheaper scheme (issue 14: at most half the instructions, ``make bench``)
+    """The cheaper scheme (goal: at most half the instructions, ``make bench``)
     keeps the RK4 step's bounds against CVODES on the same replayed inputs."""
     if experiment1_replays["truth"].friction_factor != 1.0:
         # measured 1.23e-8 m at friction x2 (RK4: 6.2e-9 m): the coarse set's margins

@@ -1,6 +1,6 @@
 """``FB_Hydrosmc``: today's PLC wrapper ``hydrosmc.c`` ported to Structured Text (not exported yet).
 
-The C wrapper is being rewritten (issue 12: cycle counter, ``enable``,
+The C wrapper is being rewritten (to gain a cycle counter, ``enable``,
 residuals, soft limits), so this port is the machinery its ST twin will
 follow, held bit for bit against ``hydrosmc_step`` on a fault sequence by
 ``tests/test_st_wrapper.py``; ``hydrosmc export st`` does not write it yet.

@@ -49,7 +49,7 @@ DIRECTIONS = (1, -1)
 FRICTION_SLOPES = {"none": 0.0, "sliding": 1.0}
 #: Load held at the operating points [N] (as design.analysis.loop_report).
 LOAD = 200.0
-#: Least dominant damping accepted (the issue's: a well-damped cascade).
+#: Least dominant damping accepted (a well-damped cascade, docs/gain-design.md).
 MIN_DAMPING = 0.5
 #: Dominant modes: natural frequency <= DOMINANT_BAND k_0 [rad/s].
 DOMINANT_BAND = 2.0

@@ -9,7 +9,7 @@ On the design model (ideal valve, force loop ``(s + k_0) F = k_0 F_d - K_h (v - 
     m s^2 (s + k_0)(1 + s T_f) + K_h T_f s^2 + k_0 (k_v s + k_p (1 + s T_f)).
 
 An earlier analysis dropped the ``K_h T_f s^2`` term and found poles at
-+36.8 +- 123.6j 1/s (README, docs/simulator.md before issue 14); with it the
++36.8 +- 123.6j 1/s (what README and docs/simulator.md said before this analysis); with it the
 loop is stable over the stroke (tests/test_linearization.py).
 """
 from __future__ import annotations

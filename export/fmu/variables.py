@@ -10,7 +10,7 @@ One list per FMU renders everything else: ``modelDescription.xml``
   (``codegen.wrapper.FIELD_DOCS``, the unit in the trailing brackets); start
   values from the design (``default_gains``, the proposed variant's modes,
   a piston at rest mid-stroke: ``sim.plant.equilibrium_state``). A field the
-  wrapper gains (issue 12's cycle counter, ``enable``) appears without an
+  wrapper gains (a cycle counter, an ``enable`` output) appears without an
   edit here; an unsigned input is the wrapper's cycle counter
   (:data:`CYCLE_COUNTER_KIND`), which the FMU advances by one per sample
   when it sub-steps.
@@ -43,7 +43,7 @@ from sim.plant import (
 
 #: Layout kind -> FMI 3 type (FMI 2 maps UInt32 and Int32 to Integer).
 FMI_TYPES = {"real": "Float64", "int": "Int32", "uint32": "UInt32"}
-#: Layout kind of the wrapper's cycle counter input (issue 12): the only
+#: Layout kind of the wrapper's cycle counter input: the only
 #: unsigned input. Sub-stepping passes counter + k to the k-th sample.
 CYCLE_COUNTER_KIND = "uint32"
 #: Unit in FIELD_DOCS' brackets -> (FMI unit name, SI base-unit exponents).

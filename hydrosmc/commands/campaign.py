@@ -1,4 +1,4 @@
-"""``hydrosmc campaign FILE.toml --out DIR``: a Monte Carlo or grid campaign (issue 14).
+"""``hydrosmc campaign FILE.toml --out DIR``: a Monte Carlo or grid campaign.
 
 Each run is one closed loop of the generated C (sim/c_loop) on a truth plant
 drawn from the file (sim/campaign/spec.py), with fixed seeds; the results
@@ -43,7 +43,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def json_summary(summary: dict) -> dict:
-    """The --json object (issue 14's keys)."""
+    """The --json object (docs/robustness.md lists its keys)."""
     return {"runs": summary["runs"], "failed_runs": summary["failed_runs"],
             "wall_seconds": summary["wall_seconds"], "workers": summary["workers"],
             "variants": {name: {"success_rate": v["success_rate"],

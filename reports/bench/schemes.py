@@ -1,4 +1,4 @@
-"""The truth plant's integration schemes side by side (issue 14, ``make bench``).
+"""The truth plant's integration schemes side by side (``make bench``).
 
 For each scheme of :data:`sim.plant.integration.SCHEMES` the same closed
 loop (experiment 1, the default law, the bench's loop length) is built in C

@@ -1,4 +1,4 @@
-"""Monte Carlo and grid campaigns over truth plants and controller choices (issue 14).
+"""Monte Carlo and grid campaigns over truth plants and controller choices (docs/robustness.md).
 
 :mod:`.spec` reads a campaign file, :mod:`.runs` runs one closed loop of it in
 the generated C, :mod:`.store` streams the results to Parquet (resumable),

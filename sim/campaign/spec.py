@@ -1,6 +1,6 @@
 """A campaign file: what varies, which controllers, what counts as success.
 
-The minimal file of issue 14 works as written::
+The minimal campaign file works as written::
 
     experiment = "sine-squared"     # an experiment of the machine (or the paper's)
     runs = 40                       # Monte Carlo samples

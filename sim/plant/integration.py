@@ -63,7 +63,7 @@ COARSE_B = (11 / 120, 0.0, 27 / 40, 27 / 40, -4 / 15, -4 / 15, 11 / 120)
 COARSE_STEPS = 3
 #: The coarse steps are taken only while |v| stays above this many stick bands
 #: (15/8 v_eps each) at every stage: at 1.0 one noise seed of experiment 1 was
-#: 7.5e-9 m off CVODES, at 1.25 at most 3.7e-9 m (issue 14's study).
+#: 7.5e-9 m off CVODES, at 1.25 at most 3.7e-9 m (the integration study of docs/simulator.md).
 COARSE_VELOCITY_BANDS = 1.25
 #: ... and the pressures this many flow-smoothing pressures below supply: the
 #: orifice's linear range near dp = 0 is stiff (E' c_v / (V sqrt(dp_s)), up to
