@@ -32,7 +32,7 @@ import tomllib
 from .datasheet import Datasheet
 from .machine_gains import design_gains
 from .parameters import STANDARD_GRAVITY, Params, params_from_dict, schema_keys
-from .tomlwrite import Entry, Table, render
+from .tomlwrite import Table, render, schema_tables
 
 #: Values of the design file that no datasheet gives: (value, reason).
 FIXED = {
@@ -122,18 +122,9 @@ def _candidates(ds: Datasheet, gains: tuple[float, float, float]) -> dict:
 
 
 def _tables(ds: Datasheet, gains: tuple[float, float, float]) -> list[Table]:
-    candidates = _candidates(ds, gains)
-    keys = [dotted for dotted, _ in schema_keys().values()]
-    unknown = [k for k in keys if k not in candidates]
-    if unknown:
-        raise RuntimeError(f"the datasheet conversion cannot fill design key(s) "
-                           f"{', '.join(unknown)}: extend design.machine_params")
-    tables: dict[str, list[Entry]] = {}
-    for dotted in keys:
-        section, key = dotted.split(".")
-        value, comment = candidates[dotted]
-        tables.setdefault(section, []).append(Entry(key, value, comment))
-    return [Table(section, entries) for section, entries in tables.items()]
+    return schema_tables(_candidates(ds, gains),
+                         (dotted for dotted, _ in schema_keys().values()),
+                         "design", "extend design.machine_params")
 
 
 def design_file_text(ds: Datasheet, header: str = "") -> str:

@@ -49,6 +49,26 @@ class Table:
     comment: str = ""       #: comment lines written above the header
 
 
+def schema_tables(candidates: dict, keys, what: str, missing_hint: str) -> list[Table]:
+    """The tables of a parameter file, in the schema's key order.
+
+    ``candidates`` maps each dotted key (``"section.key"``) to ``(value,
+    comment)``; ``keys`` are the schema's dotted keys. A schema key without a
+    candidate raises RuntimeError naming ``what`` file and ``missing_hint``,
+    so a key added to the schema cannot be silently left out of a written file.
+    """
+    keys = list(keys)
+    unknown = [k for k in keys if k not in candidates]
+    if unknown:
+        raise RuntimeError(f"cannot fill {what} key(s) {', '.join(unknown)}: {missing_hint}")
+    tables: dict[str, list[Entry]] = {}
+    for dotted in keys:
+        section, key = dotted.split(".")
+        value, comment = candidates[dotted]
+        tables.setdefault(section, []).append(Entry(key, value, comment))
+    return [Table(section, entries) for section, entries in tables.items()]
+
+
 def _key(key: str) -> str:
     return key if _BARE_KEY.match(key) else json.dumps(key)
 

@@ -30,7 +30,7 @@ from design.datasheet import Datasheet
 from design.derived import machine_numbers
 from design.parameters import BAR, Params
 from design.scaling import LOAD_FRACTION, MOVE_FRACTION, SPEED_FRACTION, scaled_motions
-from design.tomlwrite import Entry, Table, render
+from design.tomlwrite import Entry, Table, render, schema_tables
 from sim.plant.parameters import schema_keys, truth_params_from_dict
 from sim.plant.stiffness import MAX_STEP_EIGENVALUE, stiffest_mode
 
@@ -86,18 +86,9 @@ def _truth_candidates(ds: Datasheet, params: Params, substeps: int) -> dict:
 
 
 def _truth_tables(ds: Datasheet, params: Params, substeps: int) -> list[Table]:
-    candidates = _truth_candidates(ds, params, substeps)
-    keys = [dotted for dotted, _ in schema_keys().values()]
-    unknown = [k for k in keys if k not in candidates]
-    if unknown:
-        raise RuntimeError(f"the machine's truth plant cannot fill key(s) {', '.join(unknown)}: "
-                           f"extend sim.machine")
-    tables: dict[str, list[Entry]] = {}
-    for dotted in keys:
-        section, key = dotted.split(".")
-        value, comment = candidates[dotted]
-        tables.setdefault(section, []).append(Entry(key, value, comment))
-    return [Table(section, entries) for section, entries in tables.items()]
+    return schema_tables(_truth_candidates(ds, params, substeps),
+                         (dotted for dotted, _ in schema_keys().values()),
+                         "truth-plant", "extend sim.machine")
 
 
 def truth_file_text(ds: Datasheet, params: Params, header: str = "") -> str:
