@@ -27,10 +27,11 @@ from pathlib import Path
 import casadi as ca
 
 from design import build_design, load_params
+from design.build import Design
 from design.controller import GAIN_NAMES, default_gains, initial_state
 from design.machine import machine_of_generated
 from design.model import hydraulic_force
-from design.parameters import DEFAULT_PARAMS_FILE, ParameterError
+from design.parameters import DEFAULT_PARAMS_FILE, ParameterError, Params
 
 from .emit import PRECISIONS, emit_sources
 from .manifest import (
@@ -112,16 +113,26 @@ def project_functions(design) -> list[ca.Function]:
     return [functions[name] for name in sorted(functions)]
 
 
+def checked_design(precision: str, params_path: str | Path | None
+                   ) -> tuple[Path, Params, Design]:
+    """(parameter file, Params, Design) of an export, its inputs checked first.
+
+    Shared by the C project and the Structured Text export: the precision and
+    the parameter file are refused before the (seconds long) design build, and
+    so before anything is emitted.
+    """
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    path = Path(params_path) if params_path is not None else DEFAULT_PARAMS_FILE
+    params = load_params(path)
+    check_codegen_inputs(params, GAIN_NAMES, default_gains(params), precision)
+    return path, params, build_design(params)
+
+
 def render_project(precision: str = "double", params_path: str | Path | None = None
                    ) -> dict[str, bytes]:
     """All files of the project in memory, ``{name: bytes}``, manifest included."""
-    if precision not in PRECISIONS:
-        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
-    params_path = Path(params_path) if params_path is not None else DEFAULT_PARAMS_FILE
-    params = load_params(params_path)
-    # refused before the (seconds long) design build, and before anything is emitted
-    check_codegen_inputs(params, GAIN_NAMES, default_gains(params), precision)
-    design = build_design(params)
+    params_path, params, design = checked_design(precision, params_path)
     functions = project_functions(design)
     check_emitted_constants(functions, precision, params.source)
     by_name = {f.name(): f for f in functions}

@@ -23,15 +23,11 @@ from pathlib import Path
 
 import casadi as ca
 
-from design import build_design, load_params
-from design.controller import CONTROLLER_STATE_NAMES, GAIN_NAMES, MODE_NAMES, default_gains
+from design.controller import CONTROLLER_STATE_NAMES, MODE_NAMES
 from design.instructions import instructions
-from design.parameters import DEFAULT_PARAMS_FILE
 
-from ..emit import PRECISIONS
 from ..manifest import CASADI_VERSION, MANIFEST_NAME, build_manifest, relative_path, sha256_file
-from ..project import initial_state_function
-from ..safety import check_codegen_inputs
+from ..project import checked_design, initial_state_function
 from ..wrapper import FIELD_DOCS, INIT_DOCS, STATE_OUTPUT, STEP_INPUTS, check_step_signature
 from ..writer import check_output_folder, write_tree_atomically
 from .law import REAL_TYPES, function_block
@@ -87,12 +83,7 @@ def law_blocks(step: ca.Function, initial_state: ca.Function, precision: str,
 def render_st(precision: str = "double", params_path: str | Path | None = None
               ) -> dict[str, bytes]:
     """Every file of the export in memory, ``{name: bytes}``, manifest included."""
-    if precision not in PRECISIONS:
-        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
-    params_path = Path(params_path) if params_path is not None else DEFAULT_PARAMS_FILE
-    params = load_params(params_path)
-    check_codegen_inputs(params, GAIN_NAMES, default_gains(params), precision)
-    design = build_design(params)
+    params_path, params, design = checked_design(precision, params_path)
     source = (f"{REAL_TYPES[precision]}, parameters {relative_path(params_path)} "
               f"sha256 {sha256_file(params_path)[:12]}")
     law, initial = law_blocks(design.controller_step, initial_state_function(params),
