@@ -6,7 +6,11 @@ the loop does not borrow its damping from the seal friction (docs/cascade.md);
 its gains come from design/gain_rules.py. ``controller_step_paper``
 (:func:`controller_step_function`, this module) is the paper's law as
 printed, with the paper's gains: the reference variant that reproduces the
-paper's experiments. Both share the observer, the filter and the gain layout.
+paper's experiments. Both share the observer, the filter and the gain layout. A third law,
+``controller_step_sta`` (design/super_twisting.py), is the default law with a
+super-twisting outer loop that rejects the load instead of compensating the
+observer's estimate (approach 1 of the paper's open question, variant
+``super-twisting``); it runs the default law's gain vector (rule (R7)).
 
 The paper's step, per sample k, from the measured position and chamber pressures:
 
@@ -33,6 +37,7 @@ from .hosm_observer import default_observer_gains, hosm_observer_update, load_fo
 from .model import hydraulic_force
 from .nonlinearities import EXACT, Nonlinearities
 from .parameters import Params
+from .super_twisting import SUPER_TWISTING_LAW
 
 MEAS_NAMES = ("x_p", "p_A", "p_B")
 REF_NAMES = ("x_d", "dx_d", "ddx_d")
@@ -40,7 +45,8 @@ CONTROLLER_STATE_NAMES = ("z0", "z1", "z2", "z3", "filter_x_prev", "filter_v_pre
 GAIN_NAMES = ("k0", "kp", "kv", "nu", "F_c0", "mu0", "mu1", "mu2", "mu3")
 MODE_NAMES = ("load_compensation", "friction_compensation", "velocity_from_filter")
 
-#: The default law's design function (and generated C); the paper's law.
+#: The default law's design function (and generated C); the paper's law; the
+#: super-twisting law (approach 1, design/super_twisting.py).
 DEFAULT_LAW = "controller_step"
 PAPER_LAW = "controller_step_paper"
 
@@ -54,23 +60,35 @@ VARIANT_MODES = {
     "paper": (1.0, 1.0, 0.0),
     "paper-no-compensation": (0.0, 1.0, 0.0),
     "paper-linear-filter": (0.0, 1.0, 1.0),
+    # approach 1: the load rejected by the super-twisting outer loop, never compensated
+    "super-twisting": (0.0, 1.0, 0.0),
 }
+#: The variants of the paper's three comparisons (what the experiments run by default).
+PAPER_COMPARISONS = tuple(v for v in VARIANT_MODES if v != "super-twisting")
 
 
 def variant_law(variant: str) -> str:
     """Name of the design function (and generated C) that ``variant`` runs."""
     if variant not in VARIANT_MODES:
         raise KeyError(f"unknown variant {variant!r}; choose one of {', '.join(VARIANT_MODES)}")
+    if variant == "super-twisting":
+        return SUPER_TWISTING_LAW
     return PAPER_LAW if variant.startswith("paper") else DEFAULT_LAW
 
 
 def law_gains(params: Params, law: str, observer_gains=None) -> np.ndarray:
-    """Default gain vector (9,) of ``law`` (:data:`DEFAULT_LAW` or :data:`PAPER_LAW`)."""
-    if law == DEFAULT_LAW:
+    """Default gain vector (9,) of ``law`` (:data:`DEFAULT_LAW`, :data:`PAPER_LAW` or
+    :data:`SUPER_TWISTING_LAW`).
+
+    The super-twisting law runs the default law's vector: the same rules
+    (R1)-(R6) (design/gain_rules.py); its own constants (R7) are compiled in.
+    """
+    if law in (DEFAULT_LAW, SUPER_TWISTING_LAW):
         return default_gains(params, observer_gains)
     if law == PAPER_LAW:
         return paper_gains(params, observer_gains)
-    raise KeyError(f"unknown law {law!r}; choose {DEFAULT_LAW} or {PAPER_LAW}")
+    raise KeyError(f"unknown law {law!r}; choose {DEFAULT_LAW}, {PAPER_LAW} or "
+                   f"{SUPER_TWISTING_LAW}")
 
 
 def default_gains(params: Params, observer_gains=None) -> np.ndarray:

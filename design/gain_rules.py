@@ -70,6 +70,23 @@ mechanism and the plots).
      time, 2/k_0, with its rate fed forward (design.valve_aware.coulomb_ramp):
      no extra number.
 
+(R7) The super-twisting variant (approach 1, design/super_twisting.py) by the
+     same rules: k_0, k_p, k_v, nu, F_c0 and mu are (R1)-(R6) unchanged (the
+     same gain vector); its own numbers come from the SAME load class the
+     observer is made for, {F: |F - F_mid| <= F_amp, band-limited to omega_b},
+     with F_amp capped exactly as (R5) caps L. The observer needs
+     ``|d^2/dt^2 (F/m)| <= L = omega_b^2 F_amp / m`` (37); the super-twisting
+     law needs one derivative less (Bernstein again),
+
+         C = |d/dt (F/m)| <= omega_b F_amp / m = L / omega_b,
+
+     with L the observer's (R5) value, and its gains are Levant's sequence for
+     that bound, the same sequence the observer's mu come from:
+     ``(k_1, k_2) = levant_gains(1, C) = (1.5 sqrt(C), 1.1 C)``. Its sliding
+     surface ``sigma = e' + lambda e`` has the position loop's bandwidth,
+     ``lambda = K_v`` of (R2) (= k_0): both variants close the position loop at
+     the same bandwidth and are designed for the same load bound.
+
 What a parameter set needs for the rules to hold is in docs/cascade.md
 ("When the rules hold").
 """
@@ -183,3 +200,22 @@ def valve_aware_gains(params: Params, observer_gains=None) -> np.ndarray:
     mu = levant_gains(OBSERVER_ORDER, d.lipschitz) if observer_gains is None else observer_gains
     return np.array([d.force_gain, d.position_gain, d.velocity_gain, params.friction_viscous,
                      params.friction_coulomb, *mu], dtype=float)
+
+
+@dataclass(frozen=True)
+class SuperTwistingDesign:
+    """The numbers of rule (R7) for one parameter set (SI units)."""
+
+    surface_gain: float      #: lambda of sigma = e' + lambda e [1/s], = K_v of (R2)
+    rate_bound: float        #: C >= |d/dt (F_ext / m)| [m/s^3], = L / omega_b
+    gain_1: float            #: k_1 = 1.5 sqrt(C) [m^(1/2)/s^2]
+    gain_2: float            #: k_2 = 1.1 C [m/s^3]
+
+
+def super_twisting_design(params: Params) -> SuperTwistingDesign:
+    """Rule (R7): the super-twisting outer loop from the observer's own load bound."""
+    d = valve_aware_design(params)
+    rate_bound = d.lipschitz / params.observer_load_bandwidth
+    gain_1, gain_2 = levant_gains(1, rate_bound)
+    return SuperTwistingDesign(surface_gain=d.position_loop_gain, rate_bound=rate_bound,
+                               gain_1=float(gain_1), gain_2=float(gain_2))

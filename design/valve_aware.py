@@ -83,7 +83,8 @@ def coulomb_ramp(dx_d, ddx_d, k0, nonlinear: Nonlinearities = EXACT):
 
 def valve_aware_step_function(params: Params, linearizing_input: ca.Function,
                               nonlinear: Nonlinearities = EXACT,
-                              name: str = "controller_step") -> ca.Function:
+                              name: str = "controller_step",
+                              outer_loop=None) -> ca.Function:
     """``controller_step(meas, ref, state, gains, modes) -> (u, state_next, ...)``.
 
     Outputs in order: ``u, state_next, v_hat, F_ext_hat, F_r_hat, u_unsat``;
@@ -92,6 +93,16 @@ def valve_aware_step_function(params: Params, linearizing_input: ca.Function,
     ``linearizing_input`` is the design's law (11), ``(x, v) -> u``.
     ``nonlinear`` replaces the observer's signed powers and the Coulomb sign
     (design/nonlinearities.py; only the sampled-loop analysis does).
+
+    ``outer_loop`` (default None: the observer's load estimate, compensated)
+    replaces how the load enters the force reference: a callable
+    ``(x_p, v_hat, ref, state, f_ext_hat, modes) -> (F_ext term [N], state[5]
+    next, F_ext_hat output [N])``, for the super-twisting law
+    (design/super_twisting.py) that rejects the load instead; everything else
+    (inner force loop, observer, damping, feed-forward) is this law's. With an
+    ``outer_loop`` the velocity is always the observer's z_1 (mode
+    ``velocity_from_filter`` is ignored): the filter's memory slot holds the
+    outer loop's state.
     """
     d = valve_aware_design(params)
     stiffness = hydraulic_stiffness_function(params)
@@ -106,17 +117,23 @@ def valve_aware_step_function(params: Params, linearizing_input: ca.Function,
     x_meas = ca.vertcat(x_p, 0, p_a, p_b)
     f_l = hydraulic_force(params, x_meas)
     v_filter = filter_velocity(params, x_p, state[4], state[5])
-    v_hat = ca.if_else(modes[2] > 0.5, v_filter, z[1])
+    # the super-twisting law keeps its integrator where the filter's memory is: z_1 only
+    v_hat = ca.if_else(modes[2] > 0.5, v_filter, z[1]) if outer_loop is None else z[1]
     # Coulomb part from the reference velocity, ramped over 2/k0 (4.); viscous at the estimate
     ramp, ramp_rate = coulomb_ramp(ref[1], ref[2], k0, nonlinear)
     coulomb = f_c0 * ramp
     f_r_hat = nu * v_hat + coulomb
     f_ext_hat = load_force_estimate(params, z)
     kp_here = kp * stiffness(x_meas) * (1.0 / d.stiffness_reference)        # (2.)
+    if outer_loop is None:
+        f_ext_term, memory_next = modes[0] * f_ext_hat, v_filter
+    else:
+        f_ext_term, memory_next, f_ext_hat = outer_loop(x_p, v_hat, ref, state, f_ext_hat,
+                                                        modes)
 
     f_ld = force_reference_function(params)(
         x_p, v_hat, ref[0], ref[1], ref[2],
-        modes[0] * f_ext_hat, modes[1] * f_r_hat, kp_here, kv)
+        f_ext_term, modes[1] * f_r_hat, kp_here, kv)
     known_accel = (f_l - (nu * z[1] + coulomb)) / m
     accel_hat = known_accel + z[2]                                           # a_hat
     v = (force_loop_function()(f_ld, f_l, k0)
@@ -127,7 +144,7 @@ def valve_aware_step_function(params: Params, linearizing_input: ca.Function,
     u = ca.fmin(ca.fmax(u_unsat, -1), 1)
 
     z_next = hosm_observer_update(params, z, x_p, known_accel, mu, nonlinear.signed_power)
-    state_next = ca.vertcat(z_next, x_p, v_filter)
+    state_next = ca.vertcat(z_next, x_p, memory_next)
     return ca.Function(
         name, [meas, ref, state, gains, modes],
         [u, state_next, v_hat, f_ext_hat, f_r_hat, u_unsat],

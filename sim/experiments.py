@@ -16,7 +16,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from design.controller import DEFAULT_LAW, VARIANT_MODES, initial_state, law_gains, variant_law
+from design.controller import (
+    DEFAULT_LAW,
+    PAPER_COMPARISONS,
+    SUPER_TWISTING_LAW,
+    VARIANT_MODES,
+    initial_state,
+    law_gains,
+    variant_law,
+)
 from design.derived import no_load_speed
 from design.differentiator import levant_gains
 from design.friction_id import IDENTIFICATION_VELOCITY_NOISE
@@ -48,7 +56,7 @@ LOG = logging.getLogger(__name__)
 
 LOAD_EXPERIMENTS = ("sine-squared", "sinusoidal")
 EXPERIMENTS = ("friction-id", *LOAD_EXPERIMENTS)
-VARIANTS = tuple(VARIANT_MODES)
+VARIANTS = PAPER_COMPARISONS
 #: Levant's coefficient of mu_3 (mu_3 = c_3 L): recovers a run's L from its gains.
 MU3_COEFFICIENT = float(levant_gains(OBSERVER_ORDER, 1.0)[3])
 
@@ -179,7 +187,7 @@ def run_load_experiment(setup: Setup, name: str | ExperimentSpec, friction: tupl
         LOG.info("%s: %s variant (%s, %s controller)", spec.name, variant, law,
                  setup.controller_kind)
         variant_gains = np.array(
-            (setup.gains if gains is None else gains) if law == DEFAULT_LAW
+            (setup.gains if gains is None else gains) if law in (DEFAULT_LAW, SUPER_TWISTING_LAW)
             else law_gains(setup.params, law), dtype=float)
         variant_gains[3], variant_gains[4] = friction
         log = setup.run(loop_inputs(setup, spec, variant_gains, VARIANT_MODES[variant],
