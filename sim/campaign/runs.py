@@ -32,6 +32,7 @@ from ..experiments import loop_inputs, resolve_spec
 from ..metrics import all_finite, run_metrics
 from ..plant import TruthParams, build_truth_plant
 from ..setup import Setup, make_setup
+from .sample_time import setup_for_sample_time
 from .spec import BOUNDED_METRICS, PARAMETERS, CampaignError, CampaignSpec
 
 LOG = logging.getLogger(__name__)
@@ -58,21 +59,35 @@ class Context:
     setup: Setup
     experiment: ExperimentSpec
     loops: dict = field(default_factory=dict)
+    #: tau [s] -> the setup at that sample time (sim.campaign.sample_time), built once
+    setups: dict = field(default_factory=dict)
 
-    def loop(self, law: str, truth: TruthParams | None = None) -> CLoop:
+    def setup_for(self, values: dict) -> Setup:
+        """The setup of a run: the campaign's, or its copy at the run's ``sample_time_s``."""
+        tau = values.get("sample_time_s")
+        if tau is None or tau == self.setup.params.sample_time:
+            return self.setup
+        if tau not in self.setups:
+            self.setups[tau] = setup_for_sample_time(self.setup, tau)
+        return self.setups[tau]
+
+    def loop(self, law: str, truth: TruthParams | None = None,
+             setup: Setup | None = None) -> CLoop:
         """The C loop of ``law`` for ``truth``'s structure (default the setup's).
 
         A load cylinder of another time constant is another structure: its own
-        library, built once per process (sim.c_loop.CLoop.check_structure).
+        library, built once per process (sim.c_loop.CLoop.check_structure). So
+        is another sample time (``setup``, from :meth:`setup_for`).
         """
-        lag = self.setup.truth.load_time_constant if truth is None else truth.load_time_constant
-        key = (law, lag)
+        setup = self.setup if setup is None else setup
+        lag = setup.truth.load_time_constant if truth is None else truth.load_time_constant
+        key = (law, lag, setup.params.sample_time)
         if key not in self.loops:
-            if lag == self.setup.truth.load_time_constant:
-                self.loops[key] = self.setup._loop(law)
+            if lag == setup.truth.load_time_constant:
+                self.loops[key] = setup._loop(law)
             else:
-                plant = build_truth_plant(self.setup.truth.with_overrides(load_time_constant=lag))
-                self.loops[key] = CLoop.build(plant, self.setup.c_source, function=law)
+                plant = build_truth_plant(setup.truth.with_overrides(load_time_constant=lag))
+                self.loops[key] = CLoop.build(plant, setup.c_source, function=law)
         return self.loops[key]
 
 
@@ -91,8 +106,17 @@ def context(job: Job) -> Context:
         except KeyError as exc:
             raise CampaignError(f"{job.spec.source}: experiment: {exc.args[0]}") from None
         ctx = Context(setup, experiment)
-        for variant in job.spec.variants:
-            ctx.loop(variant_law(variant))
+        taus = [*job.spec.grid.get("sample_time_s", ()), *(
+            [job.spec.fixed["sample_time_s"]] if "sample_time_s" in job.spec.fixed else [])]
+        for tau in [None, *taus]:          # every sample time's C before any run (and fork)
+            values = {} if tau is None else {"sample_time_s": tau}
+            try:
+                tau_setup = ctx.setup_for(values)
+            except ValueError as exc:      # ParameterError, InconsistentParameters
+                raise CampaignError(f"{job.spec.source}: sample_time_s = {tau!r}: "
+                                    f"{' '.join(str(exc).split())}") from None
+            for variant in job.spec.variants:
+                ctx.loop(variant_law(variant), setup=tau_setup)
         _CONTEXTS[key] = ctx
     return _CONTEXTS[key]
 
@@ -167,10 +191,11 @@ def run_one(job: Job, run: int) -> dict:
     """Run ``run`` of ``job``: a flat row (parameters, metrics, run_id, error, ...)."""
     spec = job.spec
     ctx = context(job)
-    setup, experiment = ctx.setup, ctx.experiment
+    experiment = ctx.experiment
     sample, grid, variant_index = run_index(spec, run)
     variant = spec.variants[variant_index]
     values, rng = sample_parameters(spec, sample, grid)
+    setup = ctx.setup_for(values)
     row: dict = {"run_id": run, "sample": sample, "grid_point": grid, "variant": variant,
                  **{name: values.get(name, math.nan) for name in spec.parameter_names}}
     started = time.perf_counter()
@@ -180,13 +205,14 @@ def run_one(job: Job, run: int) -> dict:
     try:
         truth = _truth(setup, values)
         law, gains, modes = _gains_and_modes(setup, variant, values)
-        loop = ctx.loop(law, truth)
+        loop = ctx.loop(law, truth, setup)
         truth = loop.check_structure(truth)
         substeps = int(truth.substeps or 0)
         inputs = loop_inputs(setup, experiment, gains, modes)
         n = len(inputs.time)
         rms = np.array([truth.position_noise_volt, truth.pressure_noise_volt,
                         truth.pressure_noise_volt])
+        rms[0] *= values.get("position_noise_factor", 1.0)
         noise = rng.standard_normal((n, 3)) * rms
         design = truth.design
         noise[:, 0] += values.get("position_offset_m", 0.0) * (

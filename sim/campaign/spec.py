@@ -56,13 +56,19 @@ PARAMETERS: dict[str, tuple[str, str, str]] = {
     "load_amplitude_factor": ("input", "-", "the experiment's load force, scaled"),
     "position_offset_m": ("input", "m", "position transducer offset"),
     "pressure_offset_bar": ("input", "bar", "offset of both pressure transducers"),
+    "position_noise_factor": ("input", "-", "position transducer noise only, times the truth's "
+                              "(on top of sensor_noise_factor)"),
     "sample_jitter_fraction": ("input", "-", "sample lengths tau (1 + j U(-1, 1))"),
     "k0_factor": ("gain", "-", "force gain k_0, times the design's"),
     "kp_factor": ("gain", "-", "position gain k_p, times the design's"),
     "kv_factor": ("gain", "-", "velocity gain k_v, times the design's"),
     "observer_L_factor": ("gain", "-", "HOSM observer's L, times the design's"),
     "friction_compensation": ("mode", "0/1", "the law compensates friction (1) or not (0)"),
+    "sample_time_s": ("structure", "s", "sample time tau of controller and plant: each value "
+                      "generates and builds its controller C once ([grid] or [fixed] only)"),
 }
+#: Parameters that change what is compiled: a list of values, never a [vary] range.
+STRUCTURE_PARAMETERS = tuple(n for n, (kind, _, _) in PARAMETERS.items() if kind == "structure")
 #: Metrics a [success] bound may name: upper bounds.
 BOUNDED_METRICS = ("rms_error_m", "max_error_m", "saturation_fraction", "u_saturated_fraction",
                    "velocity_est_rms_m_s", "force_est_rms_N")
@@ -199,6 +205,9 @@ def parse_campaign(data: dict, source: str = "<memory>") -> CampaignSpec:
     vary = {}
     for name, value in tables["vary"].items():
         _check_parameter(source, "vary", name)
+        if name in STRUCTURE_PARAMETERS:
+            raise CampaignError(f"{_where(source, f'vary.{name}')}: each value is its own C "
+                                f"build; list the values in [grid] instead of a range")
         if not isinstance(value, list) or len(value) != 2:
             raise CampaignError(f"{_where(source, f'vary.{name}')}: must be [low, high]")
         low, high = (_number(source, f"vary.{name}", v) for v in value)
