@@ -50,6 +50,8 @@ design/gain_rules.py, like the default law's T and c_a.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import casadi as ca
 
 from .gain_rules import super_twisting_design
@@ -65,7 +67,9 @@ INTEGRATOR_SLOT = 5
 
 def super_twisting_step_function(params: Params, linearizing_input: ca.Function,
                                  nonlinear: Nonlinearities = EXACT,
-                                 name: str = SUPER_TWISTING_LAW) -> ca.Function:
+                                 name: str = SUPER_TWISTING_LAW,
+                                 rate_factor: float = 1.0,
+                                 surface_factor: float = 1.0) -> ca.Function:
     """``controller_step_sta(meas, ref, state, gains, modes) -> (u, state_next, ...)``.
 
     Inputs, outputs, shapes and units as design.controller.controller_step_function;
@@ -73,9 +77,15 @@ def super_twisting_step_function(params: Params, linearizing_input: ca.Function,
     The gains (9,) are the default law's; mode ``load_compensation`` is
     ignored (the load is rejected, never compensated), as is
     ``velocity_from_filter``. ``nonlinear`` replaces the sign and the signed
-    power (design/nonlinearities.py), as in the other laws.
+    power (design/nonlinearities.py), as in the other laws. ``rate_factor``
+    and ``surface_factor`` scale C and lambda of rule (R7) (k_1 ~ sqrt(C),
+    k_2 ~ C) for the check that the rule is near this law's best
+    (reports/approach_map.py); the generated law has both at 1.
     """
     d = super_twisting_design(params)
+    d = replace(d, surface_gain=surface_factor * d.surface_gain,
+                rate_bound=rate_factor * d.rate_bound,
+                gain_1=rate_factor ** 0.5 * d.gain_1, gain_2=rate_factor * d.gain_2)
     m, tau = params.moving_mass, params.sample_time
 
     def outer_loop(x_p, v_hat, ref, state, f_ext_hat, modes):

@@ -3,7 +3,8 @@
 Figures: the RMS error against each varied parameter (one panel each,
 colour = variant, crosses = not a success), a 2-D robustness map (success
 share over the first two varied parameters, binned), and the CDF of the RMS
-error per variant.
+error per variant; for a grid campaign of two variants, which one wins: the
+paired ratio of their RMS per grid point (``variant_ratio.png`` and a table).
 """
 from __future__ import annotations
 
@@ -92,6 +93,72 @@ def plot_robustness_map(spec: CampaignSpec, data: dict, path: Path) -> Path | No
     return path
 
 
+def variant_ratios(spec: CampaignSpec, data: dict) -> list[dict]:
+    """Per grid point: the median over samples of RMS(second variant) / RMS(first), paired.
+
+    The runs of one sample and grid point share the plant and the noise, so the
+    ratio of a pair is the two laws on the same run; above 1 the first variant
+    wins. Empty unless the campaign has two variants and a grid.
+    """
+    if len(spec.variants) != 2 or not spec.grid:
+        return []
+    first, second = spec.variants
+    rms = np.asarray(data["rms_error_m"], dtype=float)
+    samples, points = np.asarray(data["sample"]), np.asarray(data["grid_point"])
+    variants = np.asarray(data["variant"])
+    rows = []
+    for index, point in enumerate(spec.grid_points):
+        here = points == index
+        a = {s: r for s, r in zip(samples[here & (variants == first)],
+                                  rms[here & (variants == first)], strict=True)}
+        b = {s: r for s, r in zip(samples[here & (variants == second)],
+                                  rms[here & (variants == second)], strict=True)}
+        pairs = [b[s] / a[s] for s in sorted(set(a) & set(b)) if a[s] > 0]
+        rows.append({**point, "pairs": len(pairs),
+                     "ratio": float(np.median(pairs)) if pairs else math.nan})
+    return rows
+
+
+def plot_variant_ratio(spec: CampaignSpec, data: dict, path: Path) -> Path | None:
+    """Which variant wins: RMS(second) / RMS(first) over the first two grid axes.
+
+    One panel per value of a third grid axis (if any); the colour is the log
+    of the paired median ratio, each cell annotated with it.
+    """
+    rows = variant_ratios(spec, data)
+    names = list(spec.grid)
+    if not rows or len(names) < 2:
+        return None
+    a, b = names[0], names[1]
+    panel_values = spec.grid[names[2]] if len(names) > 2 else (None,)
+    fig, axes = plt.subplots(1, len(panel_values), figsize=(3.4 * len(panel_values), 3.2),
+                             squeeze=False)
+    limit = max(abs(math.log10(r["ratio"])) for r in rows if r["ratio"] > 0) or 1.0
+    for ax, value in zip(axes[0], panel_values, strict=True):
+        grid = np.full((len(spec.grid[b]), len(spec.grid[a])), np.nan)
+        for r in rows:
+            if value is None or r[names[2]] == value:
+                grid[spec.grid[b].index(r[b]), spec.grid[a].index(r[a])] = r["ratio"]
+        image = ax.imshow(np.log10(grid), origin="lower", cmap="RdBu_r", vmin=-limit,
+                          vmax=limit, aspect="auto")
+        for (i, j), ratio in np.ndenumerate(grid):
+            if math.isfinite(ratio):
+                ax.text(j, i, f"{ratio:.3g}", ha="center", va="center", fontsize=7)
+        ax.set_xticks(range(len(spec.grid[a])), [f"{v:g}" for v in spec.grid[a]], fontsize=7)
+        ax.set_yticks(range(len(spec.grid[b])), [f"{v:g}" for v in spec.grid[b]], fontsize=7)
+        ax.set_xlabel(f"{a} [{PARAMETERS[a][1]}]", fontsize=8)
+        if ax is axes[0][0]:
+            ax.set_ylabel(b, fontsize=8)
+        if value is not None:
+            ax.set_title(f"{names[2]} = {value:g}", fontsize=8)
+    fig.suptitle(f"RMS {spec.variants[1]} / RMS {spec.variants[0]} (above 1: "
+                 f"{spec.variants[0]} wins)", fontsize=9)
+    fig.colorbar(image, ax=axes[0].tolist(), label="log10 of the ratio")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot_rms_cdf(spec: CampaignSpec, data: dict, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(4.5, 3.2))
     for variant in spec.variants:
@@ -118,7 +185,8 @@ def _mm(value) -> str:
     return "-" if value is None or not math.isfinite(value) else f"{value * 1e3:.3g}"
 
 
-def markdown(spec: CampaignSpec, summary: dict, figures: list[Path], command: str) -> str:
+def markdown(spec: CampaignSpec, summary: dict, figures: list[Path], command: str,
+             data: dict | None = None) -> str:
     lines = [f"# Campaign {spec.title or spec.source}", "",
              f"`{command}`: experiment `{spec.experiment}`, {summary['runs']} runs "
              f"({summary['failed_runs']} failed to run), {summary['workers']} workers "
@@ -160,6 +228,15 @@ def markdown(spec: CampaignSpec, summary: dict, figures: list[Path], command: st
                          + f" | {g['runs']} | {g['success_rate']:.0%} | "
                            f"{_mm(g['rms_error_m']['p50'])} | {_mm(g['rms_error_m']['max'])} | "
                            f"{'-' if sat is None else f'{sat:.3f}'} |")
+    ratios = variant_ratios(spec, data) if data is not None else []
+    if ratios:
+        names = list(spec.grid)
+        lines += ["", f"## RMS {spec.variants[1]} / RMS {spec.variants[0]} per grid point "
+                  "(paired median; above 1 the first wins)", "",
+                  "| " + " | ".join(names) + " | pairs | ratio |",
+                  "|" + "---:|" * (len(names) + 2)]
+        lines += ["| " + " | ".join(f"{r[n]:g}" for n in names)
+                  + f" | {r['pairs']} | {r['ratio']:.3g} |" for r in ratios]
     lines += ["", *[f"![{p.stem}]({p.name})" for p in figures], ""]
     return "\n".join(lines)
 
@@ -171,9 +248,10 @@ def write_report(spec: CampaignSpec, data: dict, summary: dict, out: Path,
     figures = [p for p in (
         plot_error_vs_parameters(spec, data, out / "error_vs_parameters.png"),
         plot_robustness_map(spec, data, out / "robustness_map.png"),
-        plot_rms_cdf(spec, data, out / "rms_cdf.png")) if p is not None]
+        plot_rms_cdf(spec, data, out / "rms_cdf.png"),
+        plot_variant_ratio(spec, data, out / "variant_ratio.png")) if p is not None]
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     report = out / "report.md"
-    report.write_text(markdown(spec, summary, figures, command), encoding="utf-8")
+    report.write_text(markdown(spec, summary, figures, command, data), encoding="utf-8")
     LOG.info("campaign report: %s", report)
     return report
