@@ -105,20 +105,20 @@ def context(job: Job) -> Context:
                 experiment = resolve_spec(setup, name, "load")
         except KeyError as exc:
             raise CampaignError(f"{job.spec.source}: experiment: {exc.args[0]}") from None
-        ctx = Context(setup, experiment)
-        taus = [*job.spec.grid.get("sample_time_s", ()), *(
-            [job.spec.fixed["sample_time_s"]] if "sample_time_s" in job.spec.fixed else [])]
-        for tau in [None, *taus]:          # every sample time's C before any run (and fork)
-            values = {} if tau is None else {"sample_time_s": tau}
-            try:
-                tau_setup = ctx.setup_for(values)
-            except ValueError as exc:      # ParameterError, InconsistentParameters
-                raise CampaignError(f"{job.spec.source}: sample_time_s = {tau!r}: "
-                                    f"{' '.join(str(exc).split())}") from None
-            for variant in job.spec.variants:
-                ctx.loop(variant_law(variant), setup=tau_setup)
-        _CONTEXTS[key] = ctx
-    return _CONTEXTS[key]
+        _CONTEXTS[key] = Context(setup, experiment)
+    ctx = _CONTEXTS[key]
+    taus = [*job.spec.grid.get("sample_time_s", ()), *(
+        [job.spec.fixed["sample_time_s"]] if "sample_time_s" in job.spec.fixed else [])]
+    for tau in [None, *taus]:          # every sample time's C before any run (and fork)
+        values = {} if tau is None else {"sample_time_s": tau}
+        try:
+            tau_setup = ctx.setup_for(values)
+        except ValueError as exc:      # ParameterError, InconsistentParameters
+            raise CampaignError(f"{job.spec.source}: sample_time_s = {tau!r}: "
+                                f"{' '.join(str(exc).split())}") from None
+        for variant in job.spec.variants:
+            ctx.loop(variant_law(variant), setup=tau_setup)
+    return ctx
 
 
 def run_index(spec: CampaignSpec, run: int) -> tuple[int, int, int]:
