@@ -16,7 +16,7 @@ from .hosm_observer import hosm_observer_function
 from .linearization import LieDerivatives, build_lie_derivatives, lie_functions
 from .model import CylinderModel, build_cylinder_model, plant_rhs_function
 from .parameters import Params
-from .super_twisting import super_twisting_step_function
+from .super_twisting import TUNED_FACTORS, TUNED_LAW, super_twisting_step_function
 from .valve import hydraulic_stiffness_function
 from .valve_aware import valve_aware_step_function
 
@@ -46,6 +46,7 @@ class Design:
     controller_step: ca.Function    #: (meas, ref, state, gains, modes) -> (u, state_next, ...)
     controller_step_paper: ca.Function  #: the same signature: the paper's law (reference)
     controller_step_sta: ca.Function  #: the same signature: super-twisting outer loop (approach 1)
+    controller_step_sta_tuned: ca.Function  #: the same at the grid search's C and lambda
     hydraulic_stiffness: ca.Function  #: (x) -> K_h [N/m], -dL_f h/dv (V2)
     friction_id_step: ca.Function   #: (state, v, F_L, gains) -> state_next, estimator (24)
     position_differentiator: ca.Function  #: (z, x_p, mu) -> (z_next, v_hat), model-free (32)
@@ -76,6 +77,9 @@ def build_design(params: Params) -> Design:
         controller_step=valve_aware_step_function(params, laws["linearizing_input"]),
         controller_step_paper=controller_step_function(params, laws["linearizing_input"]),
         controller_step_sta=super_twisting_step_function(params, laws["linearizing_input"]),
+        controller_step_sta_tuned=super_twisting_step_function(
+            params, laws["linearizing_input"], name=TUNED_LAW, rate_factor=TUNED_FACTORS[0],
+            surface_factor=TUNED_FACTORS[1]),
         hydraulic_stiffness=hydraulic_stiffness_function(params),
         friction_id_step=friction_id_function(params),
         position_differentiator=position_differentiator_function(params),

@@ -37,7 +37,7 @@ from .hosm_observer import default_observer_gains, hosm_observer_update, load_fo
 from .model import hydraulic_force
 from .nonlinearities import EXACT, Nonlinearities
 from .parameters import Params
-from .super_twisting import SUPER_TWISTING_LAW
+from .super_twisting import SUPER_TWISTING_LAW, TUNED_LAW
 
 MEAS_NAMES = ("x_p", "p_A", "p_B")
 REF_NAMES = ("x_d", "dx_d", "ddx_d")
@@ -62,17 +62,21 @@ VARIANT_MODES = {
     "paper-linear-filter": (0.0, 1.0, 1.0),
     # approach 1: the load rejected by the super-twisting outer loop, never compensated
     "super-twisting": (0.0, 1.0, 0.0),
+    "super-twisting-tuned": (0.0, 1.0, 0.0),
 }
+#: Variant -> law of the super-twisting variants (approach 1).
+SUPER_TWISTING_VARIANTS = {"super-twisting": SUPER_TWISTING_LAW,
+                           "super-twisting-tuned": TUNED_LAW}
 #: The variants of the paper's three comparisons (what the experiments run by default).
-PAPER_COMPARISONS = tuple(v for v in VARIANT_MODES if v != "super-twisting")
+PAPER_COMPARISONS = tuple(v for v in VARIANT_MODES if v not in SUPER_TWISTING_VARIANTS)
 
 
 def variant_law(variant: str) -> str:
     """Name of the design function (and generated C) that ``variant`` runs."""
     if variant not in VARIANT_MODES:
         raise KeyError(f"unknown variant {variant!r}; choose one of {', '.join(VARIANT_MODES)}")
-    if variant == "super-twisting":
-        return SUPER_TWISTING_LAW
+    if variant in SUPER_TWISTING_VARIANTS:
+        return SUPER_TWISTING_VARIANTS[variant]
     return PAPER_LAW if variant.startswith("paper") else DEFAULT_LAW
 
 
@@ -80,15 +84,15 @@ def law_gains(params: Params, law: str, observer_gains=None) -> np.ndarray:
     """Default gain vector (9,) of ``law`` (:data:`DEFAULT_LAW`, :data:`PAPER_LAW` or
     :data:`SUPER_TWISTING_LAW`).
 
-    The super-twisting law runs the default law's vector: the same rules
-    (R1)-(R6) (design/gain_rules.py); its own constants (R7) are compiled in.
+    The super-twisting laws run the default law's vector: the same rules
+    (R1)-(R6) (design/gain_rules.py); their own constants (R7) are compiled in.
     """
-    if law in (DEFAULT_LAW, SUPER_TWISTING_LAW):
+    if law in (DEFAULT_LAW, *SUPER_TWISTING_VARIANTS.values()):
         return default_gains(params, observer_gains)
     if law == PAPER_LAW:
         return paper_gains(params, observer_gains)
-    raise KeyError(f"unknown law {law!r}; choose {DEFAULT_LAW}, {PAPER_LAW} or "
-                   f"{SUPER_TWISTING_LAW}")
+    raise KeyError(f"unknown law {law!r}; choose {DEFAULT_LAW}, {PAPER_LAW}, "
+                   f"{SUPER_TWISTING_LAW} or {TUNED_LAW}")
 
 
 def default_gains(params: Params, observer_gains=None) -> np.ndarray:

@@ -47,6 +47,12 @@ velocity from the observer only, so the linear filter's memory slot
 ``filter_v_prev`` holds ``w`` [m/s^2] and mode ``velocity_from_filter`` is
 ignored. lambda, k_1 and k_2 are compiled in, from rule (R7) of
 design/gain_rules.py, like the default law's T and c_a.
+
+Rule (R7) is not this law's best on the nominal plant (the observer's L is:
+its RMS is flat around the rule); ``controller_step_sta_tuned`` (variant
+``super-twisting-tuned``) is the law at the best of a grid search over C and
+lambda (:data:`TUNED_FACTORS`), so that the comparison can show whether the
+verdict depends on the rule.
 """
 from __future__ import annotations
 
@@ -61,6 +67,13 @@ from .valve_aware import valve_aware_step_function
 
 #: Name of the law's design function and generated C.
 SUPER_TWISTING_LAW = "controller_step_sta"
+#: The same law with C and lambda of rule (R7) times :data:`TUNED_FACTORS`.
+TUNED_LAW = "controller_step_sta_tuned"
+#: (C factor, lambda factor): the best of the 7 x 7 grid search of
+#: ``python -m reports.approach_gains`` (C x1/16..4, lambda x1/2..32) on the
+#: nominal plant at 1 ms, 0.068 mm against the rule's 0.138 mm. The search,
+#: not a rule: for the check that the map's verdict does not hang on (R7).
+TUNED_FACTORS = (0.25, 8.0)
 #: Index of the memory slot that holds the integrator w (``filter_v_prev``).
 INTEGRATOR_SLOT = 5
 

@@ -3,8 +3,9 @@
 Figures: the RMS error against each varied parameter (one panel each,
 colour = variant, crosses = not a success), a 2-D robustness map (success
 share over the first two varied parameters, binned), and the CDF of the RMS
-error per variant; for a grid campaign of two variants, which one wins: the
-paired ratio of their RMS per grid point (``variant_ratio.png`` and a table).
+error per variant; for a grid campaign of two or more variants, which one
+wins: the paired ratio of each variant's RMS to the first's per grid point
+(``variant_ratio.png`` and a table).
 """
 from __future__ import annotations
 
@@ -94,36 +95,40 @@ def plot_robustness_map(spec: CampaignSpec, data: dict, path: Path) -> Path | No
 
 
 def variant_ratios(spec: CampaignSpec, data: dict) -> list[dict]:
-    """Per grid point: the median over samples of RMS(second variant) / RMS(first), paired.
+    """Per other variant and grid point: median over samples of RMS(it) / RMS(first), paired.
 
     The runs of one sample and grid point share the plant and the noise, so the
-    ratio of a pair is the two laws on the same run; above 1 the first variant
-    wins. Empty unless the campaign has two variants and a grid.
+    ratio of a pair is two laws on the same run; above 1 the first variant
+    wins. Empty unless the campaign has two or more variants and a grid.
     """
-    if len(spec.variants) != 2 or not spec.grid:
+    if len(spec.variants) < 2 or not spec.grid:
         return []
-    first, second = spec.variants
+    first = spec.variants[0]
     rms = np.asarray(data["rms_error_m"], dtype=float)
     samples, points = np.asarray(data["sample"]), np.asarray(data["grid_point"])
     variants = np.asarray(data["variant"])
+
+    def by_sample(here, variant):
+        mine = here & (variants == variant)
+        return dict(zip(samples[mine], rms[mine], strict=True))
+
     rows = []
-    for index, point in enumerate(spec.grid_points):
-        here = points == index
-        a = {s: r for s, r in zip(samples[here & (variants == first)],
-                                  rms[here & (variants == first)], strict=True)}
-        b = {s: r for s, r in zip(samples[here & (variants == second)],
-                                  rms[here & (variants == second)], strict=True)}
-        pairs = [b[s] / a[s] for s in sorted(set(a) & set(b)) if a[s] > 0]
-        rows.append({**point, "pairs": len(pairs),
-                     "ratio": float(np.median(pairs)) if pairs else math.nan})
+    for other in spec.variants[1:]:
+        for index, point in enumerate(spec.grid_points):
+            here = points == index
+            a, b = by_sample(here, first), by_sample(here, other)
+            pairs = [b[s] / a[s] for s in sorted(set(a) & set(b)) if a[s] > 0]
+            rows.append({"variant": other, **point, "pairs": len(pairs),
+                         "ratio": float(np.median(pairs)) if pairs else math.nan})
     return rows
 
 
 def plot_variant_ratio(spec: CampaignSpec, data: dict, path: Path) -> Path | None:
-    """Which variant wins: RMS(second) / RMS(first) over the first two grid axes.
+    """Which variant wins: RMS(other) / RMS(first) over the first two grid axes.
 
-    One panel per value of a third grid axis (if any); the colour is the log
-    of the paired median ratio, each cell annotated with it.
+    One row of panels per other variant, one panel per value of a third grid
+    axis (if any); the colour is the log of the paired median ratio, each
+    cell annotated with it.
     """
     rows = variant_ratios(spec, data)
     names = list(spec.grid)
@@ -131,29 +136,37 @@ def plot_variant_ratio(spec: CampaignSpec, data: dict, path: Path) -> Path | Non
         return None
     a, b = names[0], names[1]
     panel_values = spec.grid[names[2]] if len(names) > 2 else (None,)
-    fig, axes = plt.subplots(1, len(panel_values), figsize=(3.4 * len(panel_values), 3.2),
+    others = spec.variants[1:]
+    fig, axes = plt.subplots(len(others), len(panel_values),
+                             figsize=(3.4 * len(panel_values), 3.2 * len(others) + 0.4),
                              squeeze=False)
-    limit = max(abs(math.log10(r["ratio"])) for r in rows if r["ratio"] > 0) or 1.0
-    for ax, value in zip(axes[0], panel_values, strict=True):
-        grid = np.full((len(spec.grid[b]), len(spec.grid[a])), np.nan)
-        for r in rows:
-            if value is None or r[names[2]] == value:
-                grid[spec.grid[b].index(r[b]), spec.grid[a].index(r[a])] = r["ratio"]
-        image = ax.imshow(np.log10(grid), origin="lower", cmap="RdBu_r", vmin=-limit,
-                          vmax=limit, aspect="auto")
-        for (i, j), ratio in np.ndenumerate(grid):
-            if math.isfinite(ratio):
-                ax.text(j, i, f"{ratio:.3g}", ha="center", va="center", fontsize=7)
-        ax.set_xticks(range(len(spec.grid[a])), [f"{v:g}" for v in spec.grid[a]], fontsize=7)
-        ax.set_yticks(range(len(spec.grid[b])), [f"{v:g}" for v in spec.grid[b]], fontsize=7)
-        ax.set_xlabel(f"{a} [{PARAMETERS[a][1]}]", fontsize=8)
-        if ax is axes[0][0]:
-            ax.set_ylabel(b, fontsize=8)
-        if value is not None:
-            ax.set_title(f"{names[2]} = {value:g}", fontsize=8)
-    fig.suptitle(f"RMS {spec.variants[1]} / RMS {spec.variants[0]} (above 1: "
-                 f"{spec.variants[0]} wins)", fontsize=9)
-    fig.colorbar(image, ax=axes[0].tolist(), label="log10 of the ratio")
+    fig.subplots_adjust(hspace=0.5)
+    finite = [abs(math.log10(r["ratio"])) for r in rows if r["ratio"] > 0]
+    limit = max(finite) if finite else 1.0
+    image = None
+    for row_axes, other in zip(axes, others, strict=True):
+        for ax, value in zip(row_axes, panel_values, strict=True):
+            grid = np.full((len(spec.grid[b]), len(spec.grid[a])), np.nan)
+            for r in rows:
+                if r["variant"] == other and (value is None or r[names[2]] == value):
+                    grid[spec.grid[b].index(r[b]), spec.grid[a].index(r[a])] = r["ratio"]
+            image = ax.imshow(np.log10(grid), origin="lower", cmap="RdBu_r", vmin=-limit,
+                              vmax=limit, aspect="auto")
+            for (i, j), ratio in np.ndenumerate(grid):
+                if math.isfinite(ratio):
+                    ax.text(j, i, f"{ratio:.3g}", ha="center", va="center", fontsize=7)
+            ax.set_xticks(range(len(spec.grid[a])), [f"{v:g}" for v in spec.grid[a]],
+                          fontsize=7)
+            ax.set_yticks(range(len(spec.grid[b])), [f"{v:g}" for v in spec.grid[b]],
+                          fontsize=7)
+            ax.set_xlabel(f"{a} [{PARAMETERS[a][1]}]", fontsize=8)
+            if ax is row_axes[0]:
+                ax.set_ylabel(f"{other}\n{b}", fontsize=8)
+            if value is not None:
+                ax.set_title(f"{names[2]} = {value:g}", fontsize=8)
+    fig.suptitle(f"RMS of the row's variant / RMS {spec.variants[0]}: above 1 (red) "
+                 f"{spec.variants[0]} wins, below 1 (blue) the row's variant", fontsize=9)
+    fig.colorbar(image, ax=axes.ravel().tolist(), label="log10 of the RMS ratio")
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -231,11 +244,11 @@ def markdown(spec: CampaignSpec, summary: dict, figures: list[Path], command: st
     ratios = variant_ratios(spec, data) if data is not None else []
     if ratios:
         names = list(spec.grid)
-        lines += ["", f"## RMS {spec.variants[1]} / RMS {spec.variants[0]} per grid point "
-                  "(paired median; above 1 the first wins)", "",
-                  "| " + " | ".join(names) + " | pairs | ratio |",
-                  "|" + "---:|" * (len(names) + 2)]
-        lines += ["| " + " | ".join(f"{r[n]:g}" for n in names)
+        lines += ["", f"## RMS of each variant / RMS {spec.variants[0]} per grid point "
+                  f"(paired median; above 1 {spec.variants[0]} wins)", "",
+                  "| variant | " + " | ".join(names) + " | pairs | ratio |",
+                  "|---|" + "---:|" * (len(names) + 2)]
+        lines += [f"| {r['variant']} | " + " | ".join(f"{r[n]:g}" for n in names)
                   + f" | {r['pairs']} | {r['ratio']:.3g} |" for r in ratios]
     lines += ["", *[f"![{p.stem}]({p.name})" for p in figures], ""]
     return "\n".join(lines)

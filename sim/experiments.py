@@ -19,7 +19,7 @@ import numpy as np
 from design.controller import (
     DEFAULT_LAW,
     PAPER_COMPARISONS,
-    SUPER_TWISTING_LAW,
+    SUPER_TWISTING_VARIANTS,
     VARIANT_MODES,
     initial_state,
     law_gains,
@@ -186,8 +186,9 @@ def run_load_experiment(setup: Setup, name: str | ExperimentSpec, friction: tupl
         law = variant_law(variant)
         LOG.info("%s: %s variant (%s, %s controller)", spec.name, variant, law,
                  setup.controller_kind)
+        default_vector = law in (DEFAULT_LAW, *SUPER_TWISTING_VARIANTS.values())
         variant_gains = np.array(
-            (setup.gains if gains is None else gains) if law in (DEFAULT_LAW, SUPER_TWISTING_LAW)
+            (setup.gains if gains is None else gains) if default_vector
             else law_gains(setup.params, law), dtype=float)
         variant_gains[3], variant_gains[4] = friction
         log = setup.run(loop_inputs(setup, spec, variant_gains, VARIANT_MODES[variant],

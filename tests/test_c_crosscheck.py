@@ -115,7 +115,8 @@ def _edge_rows(name, function, inputs, params, rng):
     if name == "hosm_observer":            # sigma = z_0 - x_p = 0
         rows += [[z.copy(), np.array([z[0]]), *rest]
                  for z, _, *rest in zip(*[a[:200] for a in inputs], strict=True)]
-    if name in ("controller_step", "controller_step_paper", "controller_step_sta"):
+    if name in ("controller_step", "controller_step_paper", "controller_step_sta",
+                "controller_step_sta_tuned"):
         sigma_zero = [[m, r, np.concatenate([[m[0]], s[1:]]), g, o]
                       for m, r, s, g, o in zip(*[a[:500] for a in inputs], strict=True)]
         rows += sigma_zero + _controller_sign_change(inputs, function)
@@ -159,7 +160,7 @@ def test_c_double_equals_casadi(name, c_libraries):
 
 
 @pytest.mark.parametrize("name", ["controller_step", "controller_step_paper",
-                                  "controller_step_sta"])
+                                  "controller_step_sta", "controller_step_sta_tuned"])
 def test_edge_cases_are_reached(name):
     """Each controller's edge rows really contain sigma = 0, both signs of u around 0,
     saturated and unsaturated rows and xi = 0 (otherwise the cross-check would not

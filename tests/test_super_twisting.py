@@ -20,7 +20,7 @@ from design.controller import (
 from design.differentiator import levant_gains
 from design.gain_rules import super_twisting_design, valve_aware_design
 from design.hosm_observer import OBSERVER_ORDER
-from design.super_twisting import INTEGRATOR_SLOT
+from design.super_twisting import INTEGRATOR_SLOT, TUNED_LAW
 from sim.campaign import CampaignError, parse_campaign, run_campaign
 from sim.campaign.runs import Job, context
 from sim.controllers import CController
@@ -43,6 +43,7 @@ def test_both_variants_get_their_gains_from_the_same_rule(params, change):
     p = dataclasses.replace(params, **change)
     d, sta = valve_aware_design(p), super_twisting_design(p)
     assert np.array_equal(law_gains(p, SUPER_TWISTING_LAW), law_gains(p, DEFAULT_LAW))
+    assert np.array_equal(law_gains(p, TUNED_LAW), law_gains(p, DEFAULT_LAW))
     observer_mu = law_gains(p, SUPER_TWISTING_LAW)[5:]
     lipschitz = sta.rate_bound * p.observer_load_bandwidth
     assert np.allclose(levant_gains(OBSERVER_ORDER, lipschitz), observer_mu,
@@ -53,9 +54,11 @@ def test_both_variants_get_their_gains_from_the_same_rule(params, change):
         assert lipschitz == pytest.approx(d.load_lipschitz, rel=1e-12)
 
 
-def test_variant_runs_the_super_twisting_law_without_load_compensation():
+def test_variants_run_the_super_twisting_laws_without_load_compensation():
     assert variant_law("super-twisting") == SUPER_TWISTING_LAW
-    assert VARIANT_MODES["super-twisting"][0] == 0.0       # never the observer's estimate
+    assert variant_law("super-twisting-tuned") == TUNED_LAW
+    for variant in ("super-twisting", "super-twisting-tuned"):
+        assert VARIANT_MODES[variant][0] == 0.0       # never the observer's estimate
 
 
 def test_the_wrapper_signature_check_accepts_the_law(params):

@@ -32,7 +32,7 @@ import re
 from pathlib import Path
 
 from cbuild.compiler import build_once
-from codegen.manifest import REPO_ROOT, sha256_file
+from codegen.manifest import MANIFEST_NAME, REPO_ROOT, sha256_file
 from codegen.project import _rendered
 from codegen.writer import write_tree_atomically
 from design import load_params
@@ -75,14 +75,20 @@ def params_file_for(params_path: Path, sample_time: float, root: Path = CACHE_RO
 
 
 def controller_for(params_path: Path, root: Path = CACHE_ROOT) -> Path:
-    """The double controller project of ``params_path``, generated once: its folder."""
-    digest = sha256_file(params_path)
+    """The double controller project of ``params_path``, generated once: its folder.
+
+    Rendered through the cache the staleness check (``cbuild.binding.ensure_fresh``)
+    uses, so a process renders each tau once. The folder is named by the
+    rendered manifest (it hashes every file): a changed design or generator
+    gets a new folder instead of a stale one.
+    """
+    files = _rendered("double", str(params_path), sha256_file(params_path))
+    digest = hashlib.sha256(files[MANIFEST_NAME]).hexdigest()[:16]
 
     def populate(scratch: Path) -> None:
-        # rendered through the cache the staleness check uses: one rendering per process
-        write_tree_atomically(_rendered("double", str(params_path), digest), scratch / "double")
+        write_tree_atomically(files, scratch / "double")
 
-    return build_once(Path(root) / f"c-{digest[:16]}", populate) / "double"
+    return build_once(Path(root) / f"c-{digest}", populate) / "double"
 
 
 def setup_for_sample_time(base: Setup, sample_time: float, root: Path = CACHE_ROOT) -> Setup:
