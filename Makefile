@@ -69,8 +69,10 @@ ROBUSTNESS_FIGURES := docs/figures/robustness
 SERVO := out/machines/servo_press
 robustness: venv
 	$(HYDROSMC) campaign campaigns/paper_spread.toml --out out/campaigns/paper_spread
-	for c in friction_compensation_sine-squared friction_compensation_sinusoidal noise_valve_map; do \
+	for c in friction_compensation_sine-squared friction_compensation_sinusoidal noise_valve_map \
+	    approach_map; do \
 	  $(HYDROSMC) campaign campaigns/$$c.toml --out out/campaigns/$$c || exit 1; done
+	$(PY) -m reports.approach_gains --out out/approach_gains
 	test -d $(SERVO) || $(HYDROSMC) machine new examples/servo_press/datasheet.toml --out $(SERVO)
 	$(HYDROSMC) codegen --machine $(SERVO)
 	$(HYDROSMC) campaign campaigns/servo_press_spread.toml --machine $(SERVO) \
@@ -82,6 +84,7 @@ robustness: venv
 	    test ! -f out/campaigns/$$c/$$f.png || cp out/campaigns/$$c/$$f.png $(ROBUSTNESS_FIGURES)/$$c-$$f.png; \
 	  done; done
 	cp out/friction_id_study/friction_id_drift.png $(ROBUSTNESS_FIGURES)/
+	cp out/campaigns/approach_map/variant_ratio.png $(ROBUSTNESS_FIGURES)/approach_map-variant_ratio.png
 
 fuzz: venv
 	$(PY) -m pytest -q tests/fuzz

@@ -36,6 +36,7 @@ from sim.experiments import make_setup, run_load_experiment
 LOG = logging.getLogger(__name__)
 
 EXPERIMENT = "sine-squared"
+VARIANTS = ("proposed", "super-twisting", "super-twisting-tuned")
 OBSERVER_FACTORS = (0.25, 0.5, 1.0, 2.0, 4.0)
 RATE_FACTORS = (0.0625, 0.125, 0.25, 0.5, 1.0, 2.0, 4.0)
 SURFACE_FACTORS = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)
@@ -90,7 +91,7 @@ def mechanisms(base, sample_times=SAMPLE_TIMES) -> list[dict]:
     rows = []
     for tau in sample_times:
         setup = base if tau == base.params.sample_time else setup_for_sample_time(base, tau)
-        result = run_load_experiment(setup, EXPERIMENT, variants=("proposed", "super-twisting"))
+        result = run_load_experiment(setup, EXPERIMENT, variants=VARIANTS)
         start = result.spec.evaluation_start
         for variant, log in result.logs.items():
             keep = log.time >= start

@@ -79,11 +79,13 @@ def save_experiment(result, folder, setup) -> dict:
                    plots.friction_curve_figure(result, truth_friction_curve(setup.truth),
                                                folder / "friction_curve.png")]
     else:
-        # one figure per law: the default law's variants, then the paper's (reference)
-        groups = {law: [v for v in result.logs if variant_law(v) == law]
-                  for law in (DEFAULT_LAW, PAPER_LAW)}
-        figures = [plots.load_experiment_figure(result, folder / f"{name}.png",
-                                                groups[DEFAULT_LAW])]
+        # one figure per law family: the default law's variants (with the super-twisting
+        # laws, which are the default law with another outer loop), then the paper's
+        groups = {DEFAULT_LAW: [v for v in result.logs if variant_law(v) != PAPER_LAW],
+                  PAPER_LAW: [v for v in result.logs if variant_law(v) == PAPER_LAW]}
+        figures = ([plots.load_experiment_figure(result, folder / f"{name}.png",
+                                                 groups[DEFAULT_LAW])]
+                   if groups[DEFAULT_LAW] else [])
         if groups[PAPER_LAW]:
             figures.append(plots.load_experiment_figure(
                 result, folder / f"{name}_paper.png", groups[PAPER_LAW],

@@ -151,3 +151,15 @@ def test_two_sample_times_build_two_controllers_and_give_their_own_results(tmp_p
     assert setups[0].gains[0] != setups[1].gains[0]
     libraries = {ctx.loop(SUPER_TWISTING_LAW, setup=s).build_info.library for s in setups}
     assert len(libraries) == 2
+
+
+def test_hydrosmc_sim_runs_the_variant(tmp_path, capsys):
+    """``hydrosmc sim --variants``: the STA law in the simulator's command, alone."""
+    import json
+
+    from hydrosmc import cli
+    assert cli.main(["sim", "sinusoidal", "--friction", "82.3", "20.25", "--variants",
+                     "super-twisting", "--json", "--out", str(tmp_path / "sim")]) == 0
+    runs = json.loads(capsys.readouterr().out)["runs"]
+    assert list(runs) == ["super-twisting"]
+    assert 0.0 < runs["super-twisting"]["rms_error_m"] < 0.3e-3     # converges (0.03 mm)

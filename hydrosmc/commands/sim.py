@@ -32,13 +32,14 @@ import textwrap
 from pathlib import Path
 
 from cbuild.binding import load_library
+from design.controller import VARIANT_MODES
 from design.machine import MachineFolder
 from design.parameters import DEFAULT_PARAMS_FILE
 from hydrosmc.arguments import friction_values, one_line, output_folder
 from reports.experiment_report import comparison_table, friction_table, save_experiment, stdout_json
 from reports.fault_report import campaign_table, write_campaign_report
 from sim.experiment_file import PAPER_EXPERIMENTS, identification_of, load_experiments
-from sim.experiments import make_setup, run_friction_id, run_load_experiment
+from sim.experiments import VARIANTS, make_setup, run_friction_id, run_load_experiment
 from sim.fault_scenario import load_scenario
 from sim.faults import campaign_files, run_campaign
 from sim.setup import check_c_matches, resolve_inputs
@@ -82,6 +83,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--c-source", default=None,
                         help="generated C folder for --controller c (default: the machine's "
                              "generated_c/double, else generated_c/double)")
+    parser.add_argument("--variants", nargs="+", choices=tuple(VARIANT_MODES), default=None,
+                        metavar="VARIANT",
+                        help="controller variants of a load experiment (default: the paper's "
+                             f"comparisons; any of {', '.join(VARIANT_MODES)})")
     parser.set_defaults(sim_parser=parser)
 
 
@@ -140,7 +145,9 @@ def run_experiment(args: argparse.Namespace):
         LOG.info("identified nu = %.2f N s/m, F_c0 = %.2f N", *friction)
     elif friction is None and spec.friction == "none":
         friction = (0.0, 0.0)
-    return setup, run_load_experiment(setup, spec, friction=friction), identification
+    variants = tuple(args.variants) if args.variants else VARIANTS
+    return (setup, run_load_experiment(setup, spec, friction=friction, variants=variants),
+            identification)
 
 
 def default_folder(args: argparse.Namespace) -> Path:
