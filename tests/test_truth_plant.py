@@ -38,7 +38,9 @@ from sim.plant.stiffness import (
     MAX_STEP_EIGENVALUE,
     check_substeps,
     most_substeps,
+    STICK_STEP_EIGENVALUE,
     required_substeps,
+    stick_mode,
     stiffest_mode,
 )
 
@@ -222,17 +224,31 @@ def test_stiffness_check_refuses_exactly_above_h_lambda_2(truth):
 ])
 def test_the_plant_picks_its_substeps_from_its_stiffest_mode(truth, changes):
     """For any friction and stick band the plant builds with max(min_substeps,
-    what its stiffest mode needs for accuracy): never refused, h |lambda| within
-    the accuracy limit (so also stable), and one substep fewer would not be."""
+    what its stiffest mode needs for accuracy, what the stick mode needs for
+    the break-away): never refused, h |lambda| within both accuracy limits (so
+    also stable), and one substep fewer would break one of them."""
     changed = truth.with_overrides(**changes)
     built = build_truth_plant(changed).truth
-    mode = stiffest_mode(changed)
+    mode, stick = stiffest_mode(changed), stick_mode(changed)
     assert built.substep * mode.magnitude <= ACCURATE_STEP_EIGENVALUE < MAX_STEP_EIGENVALUE
+    assert built.substep * stick <= STICK_STEP_EIGENVALUE
     assert built.substeps == max(truth.min_substeps,
-                                 required_substeps(changed, mode, ACCURATE_STEP_EIGENVALUE))
-    if built.substeps > truth.min_substeps:          # chosen by the mode: one fewer is not
+                                 required_substeps(changed, mode, ACCURATE_STEP_EIGENVALUE),
+                                 math.ceil(built.sample_time * stick / STICK_STEP_EIGENVALUE))
+    if built.substeps > truth.min_substeps:          # chosen by a mode: one fewer is not
         fewer = built.sample_time / (built.substeps - 1)
-        assert fewer * mode.magnitude > ACCURATE_STEP_EIGENVALUE
+        assert (fewer * mode.magnitude > ACCURATE_STEP_EIGENVALUE
+                or fewer * stick > STICK_STEP_EIGENVALUE)
+
+
+def test_the_break_away_decides_the_substeps_from_about_1_1_times_the_friction(truth):
+    """The stick mode is the friction's: 1.05e4 1/s at the file's friction,
+    proportional to it; the stiffest mode (a stop) keeps the shipped plant's 15."""
+    stick = {f: stick_mode(truth.with_overrides(friction_factor=f)) for f in (1.0, 2.0)}
+    assert 1.0e4 < stick[1.0] < 1.1e4   # (nu + F_s / v_eps) / m of the file: 1.05e4 1/s
+    assert stick[2.0] == pytest.approx(2 * stick[1.0], rel=0.01)
+    assert build_truth_plant(truth).truth.substeps == 15
+    assert build_truth_plant(truth.with_overrides(friction_factor=2.0)).truth.substeps == 29
 
 
 def test_a_floor_below_the_stiffest_mode_is_raised_not_refused(tmp_path, params, truth):
@@ -534,11 +550,11 @@ def _pressure_noise_pa(params, truth) -> float:
 # position LSB (7.2 um); pressure: a tenth of the transducer noise (20 Pa).
 # The replayed command is the default controller's; its error peaks where the
 # piston breaks away from the stick band at the start of the move. Measured at
-# the substeps the plant picks: friction x1 (15, h = 67 us) h vs h/2 2.9e-9 m
-# and 8.0 Pa, RK4 vs CVODES 3.2e-9 m and 8.7 Pa; friction x2 (24) 6.8e-9 m and
-# 18.8 Pa, 6.2e-9 m and 17.4 Pa. With the former fixed 12 substeps friction x1
-# gives 7.2e-9 m and 20.3 Pa against CVODES; friction x2 at 15 (the stability
-# limit alone) 4.1e-8 m and 114 Pa.
+# the substeps the plant picks: friction x1 (15, h = 67 us) h vs h/2 3.1e-9 m
+# and 8.7 Pa, RK4 vs CVODES 3.3e-9 m and 9.4 Pa; friction x2 (29: the stick
+# mode's rule) 3.8e-9 m and 10.5 Pa, 3.2e-9 m and 8.9 Pa. With the stiffest
+# mode's rule alone friction x2 got 24 substeps and 22.4 Pa against CVODES;
+# with the former fixed 12 substeps friction x1 gives 8.1e-9 m and 22.6 Pa.
 POSITION_BOUND = 1e-8
 
 
@@ -556,7 +572,7 @@ def test_rk4_step_agrees_with_cvodes_on_experiment_1(params, truth, experiment1_
     # same bounds as the halving test: RK4 at h is the coarser of the two
     assert np.abs(rk4[:, 0] - cvodes[:, 0]).max() < POSITION_BOUND
     assert np.abs(rk4[:, 2:4] - cvodes[:, 2:4]).max() < 0.1 * _pressure_noise_pa(params, truth)
-    # m/s; measured 3.1e-6 (x1) and 5.6e-6 (x2), in single samples where the
+    # m/s; measured 3.4e-6 (x1) and 3.1e-6 (x2), in single samples where the
     # stick regularization is stiffest; the position it integrates to stays below 1e-8 m
     assert np.abs(rk4[:, 1] - cvodes[:, 1]).max() < 1e-4
 
