@@ -36,9 +36,9 @@ from sim.plant.model import truth_rhs_function
 from sim.plant.stiffness import (
     ACCURATE_STEP_EIGENVALUE,
     MAX_STEP_EIGENVALUE,
+    STICK_STEP_EIGENVALUE,
     check_substeps,
     most_substeps,
-    STICK_STEP_EIGENVALUE,
     required_substeps,
     stick_mode,
     stiffest_mode,
