@@ -54,7 +54,7 @@ def study(friction_factor: float, span: int) -> list[dict]:
     reference = replay(cvodes_step_function(plant), x0, u, f_ref)
     stiffest, stick = stiffest_mode(truth).magnitude, stick_mode(truth)
     rows = []
-    chosen = plant.truth.substeps
+    chosen = int(plant.truth.substeps or 0)      # resolved by build_truth_plant
     for substeps in range(max(1, chosen - span), chosen + span + 1):
         step = build_truth_plant(plant.truth.with_overrides(substeps=substeps)).step
         states = replay(step, x0, u, f_ref)
