@@ -176,34 +176,33 @@ def _ensemble_bound(reference: np.ndarray) -> float:
 def test_float_controller_accuracy_loss_on_experiment_2(c_libraries, params):
     """Float controller against the double plant (a PLC with a single-precision
     FPU on the real cylinder), as an ensemble, against the double controller
-    with a position noise of the size float rounding has.
+    on the same ensemble of starts.
 
     One trajectory says little: the discontinuous observer switches on the
-    sign of sigma = z0 - x_p, and the float loop follows a different, equally
-    plausible trajectory for every nanometre of start position (its settled
-    max error ranges 0.7..2.6 mm over +-8 nm). Float resolves positions near
-    0.1 m to one ulp = 7.45e-9 m; sigma carries the rounding of x_p (ulp/2)
-    and of z0's update (four additions at ulp/2 each), at most 2.5 ulp, so
-    float is modelled as the double controller with a uniform position noise
-    of +-2 ulp (seeded). Asserted: over 16 start shifts (float) and 16 noise
-    seeds (double), the float ensemble's mean RMS error, max error and max
-    load-estimate error are each within 3 standard errors of the noisy
-    double ensemble's mean (:func:`_ensemble_bound`). A float build that
-    loses accuracy beyond its rounding (a constant or a function in the
-    wrong precision, an ill-conditioned rewrite) moves the means outside.
+    sign of sigma = z0 - x_p, and the loop follows a different, equally
+    plausible trajectory for every nanometre of start position
+    (:func:`test_float_moves_the_loop_no_more_than_a_nanometre_does`).
+    So both precisions run the same 16 start shifts (-8..8 nm): the double
+    ensemble samples the trajectories a start perturbation reaches, the float
+    one those its rounding reaches on top. Asserted: the float ensemble's mean
+    RMS error, max error and max load-estimate error are each within 3
+    standard errors of the double ensemble's mean (:func:`_ensemble_bound`). A
+    float build that loses accuracy beyond its rounding (a constant or a
+    function in the wrong precision, an ill-conditioned rewrite) moves the
+    means outside. (An earlier form modelled float as the double controller
+    with +-2 ulp of uniform position noise, 16 noise seeds: perturbed
+    differently from the float runs, that ensemble's RMS mean sat 2.4 standard
+    errors below the same ensemble at +-1, 3 or 4 ulp, and the comparison
+    failed on a draw, not on float.)
     """
-    ulp = float(np.spacing(np.float32(RUN.offset)))
-    samples = RUN.samples(params)
-    single = [run_ctypes(c_libraries["float"], c_libraries["double"], params,
-                         start_shift=k * 1e-9)
-              for k in (*range(-ENSEMBLE // 2, 0), *range(1, ENSEMBLE // 2 + 1))]
-    noisy = [run_ctypes(c_libraries["double"], c_libraries["double"], params,
-                        position_noise=np.random.default_rng(seed).uniform(-2 * ulp, 2 * ulp,
-                                                                           samples))
-             for seed in range(ENSEMBLE)]
+    shifts = [k * 1e-9 for k in (*range(-ENSEMBLE // 2, 0), *range(1, ENSEMBLE // 2 + 1))]
+    single = [run_ctypes(c_libraries["float"], c_libraries["double"], params, start_shift=shift)
+              for shift in shifts]
+    double = [run_ctypes(c_libraries["double"], c_libraries["double"], params, start_shift=shift)
+              for shift in shifts]
     for metric in (lambda run: tracking_rms(run, params), settled_max_error, settled_load_error):
         float_runs = np.array([metric(run) for run in single])
-        double_runs = np.array([metric(run) for run in noisy])
+        double_runs = np.array([metric(run) for run in double])
         assert np.mean(float_runs) <= _ensemble_bound(double_runs), (float_runs, double_runs)
 
 
