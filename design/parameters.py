@@ -110,7 +110,7 @@ class Params:
         The transducer's measuring range is the stroke plus both overtravels
         (:attr:`position_sensor_span`, 2 % more on the bench), so its reading
         is that much noisier than this; the design keeps the stroke's figure,
-        the one issue 17's default law was derived for (its observer gain and
+        the one the default law was derived for (its observer gain and
         the sampled-loop analysis), and the fault monitor's thresholds carry
         six standard deviations, far more than 2 % (codegen/limits.py).
         """

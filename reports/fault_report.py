@@ -31,7 +31,7 @@ DOCS = REPO_ROOT / "docs" / "safety.md"
 FIGURES = REPO_ROOT / "docs" / "figures"
 BEGIN = "<!-- fault campaign table: python -m reports.fault_report -->"
 END = "<!-- end of the fault campaign table -->"
-#: The acceptance of issue 12 [m]: deviation from the healthy twin until the
+#: The fault campaign's acceptance [m]: deviation from the healthy twin until the
 #: first flag and travel after it.
 DEVIATION_LIMIT = 10e-3
 TRAVEL_LIMIT = 10e-3
@@ -68,7 +68,7 @@ def campaign_table(runs: list[ScenarioRun]) -> str:
 
 
 def acceptance(runs: list[ScenarioRun]) -> dict:
-    """The campaign against issue 12's acceptance: per criterion, the scenarios failing it."""
+    """The campaign against its acceptance: per criterion, the scenarios failing it."""
     faulty = [r.metrics for r in runs if r.metrics["fault_start_s"] is not None]
     healthy = [r.metrics for r in runs if r.metrics["fault_start_s"] is None]
     return {

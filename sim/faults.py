@@ -52,7 +52,7 @@ def base_experiment(setup, name: str):
     """Experiment ``name`` of the setup's machine (its experiments file), else the paper's."""
     folder = getattr(setup, "machine_folder", None)
     if folder is not None:
-        from .experiment_file import load_experiments  # issue 11's experiments as data
+        from .experiment_file import load_experiments  # a machine's experiments as data
         specs = load_experiments(folder.experiments)
         if name not in specs:
             raise KeyError(f"{folder.experiments} has no experiment {name!r}")
@@ -145,7 +145,7 @@ def reaction_of(names: list[str]) -> str:
 
 
 def scenario_metrics(scenario: Scenario, log: FaultLog, healthy: FaultLog, stroke: float) -> dict:
-    """The JSON of one scenario (the fields issue 12 lists, SI units).
+    """The JSON of one scenario (the fields the fault campaign reports, SI units).
 
     Flags are the fault and warning bits after the wrapper's start-up recovery
     (its first fault-free call). ``deviation_at_flag_m``: largest |x_p - x_p

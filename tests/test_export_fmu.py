@@ -312,7 +312,7 @@ def test_only_the_fmi_functions_leave_the_library(fmus, tmp_path):
         assert symbols and all(s.startswith(f"fmi{fmi}") for s in symbols), symbols
 
 
-def test_the_controller_fmu_has_issue_12s_cycle_input_and_enable_output():
+def test_the_controller_fmu_has_the_cycle_input_and_the_enable_output():
     """The wrapper's cycle counter is a UInt32 input the FMU sub-steps, its drive
     enable an Int32 output (no edit to export/: both come from the layouts)."""
     by_name = controller_spec("double").variables.by_name()

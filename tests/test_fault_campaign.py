@@ -1,6 +1,6 @@
 """The fault campaign in closed loop: the generated wrapper against the truth plant.
 
-Issue 12's acceptance, scenario by scenario (sim/fault_scenarios/, each
+The fault campaign's acceptance, scenario by scenario (sim/fault_scenarios/, each
 with its healthy twin): every fault flagged, the piston within 10 mm of
 its healthy twin until the flag and held within 10 mm after it (while the
 fault is present), u = 0 and enable = 0 on every flag of a class that says
@@ -37,11 +37,11 @@ from sim.fault_plant import build_fault_plant
 from sim.fault_scenario import Scenario
 from sim.faults import CAMPAIGN_DIR, FLAG_MASK, campaign_files, run_campaign, startup_end
 
-#: Noise seeds of the false-alarm test of experiment 1 (issue 12: 100).
+#: Noise seeds of the false-alarm test of experiment 1 (the requirement: 100).
 FALSE_ALARM_SEEDS = 100
 #: Electrical range faults: flagged in the sample they appear [s].
 SAME_SAMPLE = 0.0
-#: Missed cycles: flagged within [s] (issue 12).
+#: Missed cycles: flagged within [s] (the requirement).
 MISSED_CYCLE_LIMIT = 10e-3
 
 
@@ -133,9 +133,9 @@ def test_no_false_alarm_over_100_noise_seeds_of_experiment_1(symbolic_setup, lib
     assert flagged == []
 
 
-def test_one_scenario_through_the_cli_prints_the_fields_of_issue_12(tmp_path, capsys):
+def test_one_scenario_through_the_cli_prints_the_fields_of_the_campaign_json(tmp_path, capsys):
     """``hydrosmc sim faults --scenario FILE --json``: one JSON object with the
-    fields the issue lists; the wire break is flagged at its first sample."""
+    fields the campaign JSON lists; the wire break is flagged at its first sample."""
     path = CAMPAIGN_DIR / "x_p-wire-break.toml"
     assert hydrosmc(["sim", "faults", "--scenario", str(path), "--json",
                      "--out", str(tmp_path)]) == 0

@@ -3,8 +3,8 @@
 The same scenario files as tests/test_fault_campaign.py (their values are SI
 or scaled to the machine), on the mobile boom's machine folder (written by
 ``hydrosmc machine new``, its own generated C, truth plant and experiments):
-every scenario of the campaign is run and checked against issue 12's
-acceptance. The pressure-drift scenarios are the known gap on this machine
+every scenario of the campaign is run and checked against the fault
+campaign's acceptance. The pressure-drift scenarios are the known gap on this machine
 (the loop absorbs a slow pressure drift into its load estimate, so the
 piston stays with its healthy twin and no balance is violated within the
 run): they are asserted unflagged-but-harmless here and listed as open in

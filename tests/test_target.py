@@ -98,7 +98,7 @@ def test_the_replay_exercises_the_guards(hosts):
     bits = 0
     for status in faults["status"]:
         bits |= int(status)
-    # the sensor and model fault bits 8..15 (issue 12's layout: MASS_BALANCE_B is
+    # the sensor and model fault bits 8..15 (the wrapper's layout: MASS_BALANCE_B is
     # 15), RECOVERING (14) aside: >= 4 kinds
     sensor_faults = 0xFF00 & ~(1 << STATUS_BITS["RECOVERING"][0])
     assert bin(bits & sensor_faults).count("1") >= 4

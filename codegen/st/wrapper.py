@@ -1,7 +1,7 @@
 """``FB_Hydrosmc``: the PLC wrapper ``hydrosmc.c`` ported to Structured Text.
 
-A port of ``templates/hydrosmc.c.in`` with ``hydrosmc_monitor.c.in`` (issue
-12's wrapper: cycle counter, drive enable, mass balances, soft limits,
+A port of ``templates/hydrosmc.c.in`` with ``hydrosmc_monitor.c.in`` (the
+wrapper's cycle counter, drive enable, mass balances, soft limits and
 latching faults) in the C's arithmetic order, held bit for bit against
 ``hydrosmc_step`` by ``tests/test_st_wrapper.py``; ``hydrosmc export st``
 ships it (``FB_Hydrosmc.st`` and inside ``hydrosmc.xml``).

@@ -153,7 +153,7 @@ def closed_loop(controller_fmu: str | Path, plant_fmu: str | Path, inputs: LoopI
         u, applied = np.zeros(n), np.zeros(n)
         estimates = np.zeros((n, len(_ESTIMATES)))
         status, codes = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-        counter = CYCLE_INPUT in ctl.variables      # the PLC's cycle counter (issue 12)
+        counter = CYCLE_INPUT in ctl.variables      # the PLC's cycle counter
         # the drive enable: the controller's output into the plant's shut-off valve
         drives = ENABLE_INPUT in ctl.variables and ENABLE_INPUT in plant.variables
         enable = np.ones(n, dtype=np.int64)
