@@ -103,6 +103,10 @@ KEYS = (
     Key("hydraulics.bulk_modulus_bar", "bar", BAR, 10000.0, 1000.0, 30000.0,
         ((1e-5, "Pa"), (10.0, "MPa")),
         text="effective bulk modulus of oil, hoses and entrained air"),
+    Key("hydraulics.flow_tolerance_percent", "%", 1e-2, 5.0, 0.5, 50.0,
+        text="how well the valve's nominal flow is known (the fault monitor's allowance)"),
+    Key("hydraulics.bulk_modulus_tolerance_percent", "%", 1e-2, 15.0, 1.0, 80.0,
+        text="how well the bulk modulus is known (the fault monitor's allowance)"),
     Key("friction.viscous_n_s_per_m", "N s/m", 1.0, None, 0.0, 1e9,
         text="viscous friction (first guess)"),
     Key("friction.coulomb_n", "N", 1.0, None, 0.0, 1e8, text="Coulomb friction (first guess)"),
@@ -116,10 +120,14 @@ KEYS = (
     Key("sensors.full_scale_v", "V", 1.0, 10.0, 0.1, 100.0, text="transducer output at full scale"),
     Key("sensors.noise_rms_mv", "mV", 1e-3, 0.2, 0.0, 1000.0, ((1e3, "V"),),
         text="white noise at each transducer output, RMS"),
+    Key("sensors.position_overtravel_percent", "%", 1e-2, 1.0, 0.05, 20.0,
+        text="position transducer's measuring range beyond each end stop, share of the stroke"),
     Key("control.sample_time_ms", "ms", 1e-3, 1.0, 0.01, 100.0, ((1e3, "s"), (1e-3, "us")),
         text="PLC cycle"),
     Key("control.velocity_noise_budget_mm_s", "mm/s", 1e-3, 10.0, 0.01, 1e4,
         text="RMS velocity-estimate noise the observer gains may cause"),
+    Key("control.soft_limit_margin_percent", "%", 1e-2, 2.0, 0.1, 40.0,
+        text="the reference is kept this share of the stroke inside each end stop"),
 )
 KEY_BY_NAME = {key.name: key for key in KEYS}
 SECTIONS = tuple(dict.fromkeys(key.section for key in KEYS))

@@ -98,6 +98,9 @@ def _candidates(ds: Datasheet, gains: tuple[float, float, float]) -> dict:
         "sensors.position_noise_rms_volt": (ds.si("sensors.noise_rms_mv"),
                                             "white noise at the transducer output [V]"),
         "sensors.pressure_noise_rms_volt": (ds.si("sensors.noise_rms_mv"), "[V]"),
+        "sensors.position_overtravel": (
+            ds.si("sensors.position_overtravel_percent") * ds.si("cylinder.stroke_mm"),
+            "measuring range beyond each end stop [m]: a reading at a rail is a wire fault"),
         "sensors.load_cell_capacity_kg": (
             force / STANDARD_GRAVITY,
             "no load cell on the machine: the datasheet's [load] max_force_n in kg (not used "
@@ -118,6 +121,13 @@ def _candidates(ds: Datasheet, gains: tuple[float, float, float]) -> dict:
         "friction.viscous": (ds.si("friction.viscous_n_s_per_m"), "nu [N s/m], first guess"),
         "friction.coulomb": (ds.si("friction.coulomb_n"), "F_c0 [N], first guess"),
         "guards.min_valve_pressure_drop_bar": FIXED["guards.min_valve_pressure_drop_bar"],
+        "guards.soft_limit_margin": (
+            ds.si("control.soft_limit_margin_percent") * ds.si("cylinder.stroke_mm"),
+            "soft limits: the reference stays this far inside each end [m]"),
+        "guards.flow_tolerance": (ds.si("hydraulics.flow_tolerance_percent"),
+                                  "relative error of c_v the fault monitor allows [-]"),
+        "guards.bulk_modulus_tolerance": (ds.si("hydraulics.bulk_modulus_tolerance_percent"),
+                                          "relative error of E' the fault monitor allows [-]"),
     }
 
 

@@ -75,6 +75,10 @@ class Params:
     adc_bits: int                 #: resolution of the PLC's analog inputs [bit]
     position_noise_volt: float    #: RMS white noise at the position transducer's output [V]
     pressure_noise_volt: float    #: RMS white noise at each pressure transducer's output [V]
+    position_overtravel: float    #: the position transducer measures this far beyond each end [m]
+    soft_limit_margin: float      #: the reference is kept this far inside each end [m]
+    flow_tolerance: float         #: relative error of the valve's flow the fault monitor allows [-]
+    bulk_modulus_tolerance: float  #: relative error of E' the fault monitor allows [-]
     observer_velocity_budget: float  #: RMS v_hat noise the observer gains may cause [m/s]
     source: str = "<memory>"      #: file the values came from
 
@@ -89,11 +93,26 @@ class Params:
         return self.piston_area * (self.area_ratio * self.supply_pressure - self.tank_pressure)
 
     @property
+    def position_sensor_span(self) -> tuple[float, float]:
+        """Positions [m] at the position transducer's 0 V and full-scale outputs (its rails).
+
+        ``-overtravel`` and ``stroke + overtravel``: the measuring range reaches
+        beyond both end stops, so a reading at a rail is never the piston.
+        """
+        return -self.position_overtravel, self.stroke + self.position_overtravel
+
+    @property
     def position_noise_rms(self) -> float:
         """RMS error of one position reading [m]: transducer noise and ADC rounding.
 
         ``sqrt(n^2 + q^2/12)`` with the noise n and the ADC step q, both scaled
         from volts by ``stroke / full_scale_voltage`` (uniform rounding error).
+        The transducer's measuring range is the stroke plus both overtravels
+        (:attr:`position_sensor_span`, 2 % more on the bench), so its reading
+        is that much noisier than this; the design keeps the stroke's figure,
+        the one the default law was derived for (its observer gain and
+        the sampled-loop analysis), and the fault monitor's thresholds carry
+        six standard deviations, far more than 2 % (codegen/limits.py).
         """
         return _reading_noise(self.position_noise_volt, self.stroke, self)
 
@@ -143,6 +162,10 @@ _SCHEMA = {
     ("sensors", "adc_bits"): ("adc_bits", None, "count"),
     ("sensors", "position_noise_rms_volt"): ("position_noise_volt", None, "nonnegative"),
     ("sensors", "pressure_noise_rms_volt"): ("pressure_noise_volt", None, "nonnegative"),
+    ("sensors", "position_overtravel"): ("position_overtravel", None, "positive"),
+    ("guards", "soft_limit_margin"): ("soft_limit_margin", None, "positive"),
+    ("guards", "flow_tolerance"): ("flow_tolerance", None, "positive"),
+    ("guards", "bulk_modulus_tolerance"): ("bulk_modulus_tolerance", None, "positive"),
     ("observer", "velocity_noise_budget_mm_s"): ("observer_velocity_budget", 1e-3, "positive"),
 }
 
@@ -192,7 +215,7 @@ def check_value(value, rule: str, where: str):
     if rule == "count":
         _number(value, where)
         if not isinstance(value, int):
-            raise ParameterError(f"{where}: must be an integer, got {value!r}")
+            raise ParameterError(f"{where}: must be an integer, got {shown_value(value)}")
         if value < 1:
             raise ParameterError(f"{where}: must be at least 1, got {value!r}")
         return value
@@ -276,6 +299,14 @@ def params_from_dict(data: dict, source: str = "<memory>") -> Params:
         raise ParameterError(
             f"{source}: supply.tank_pressure_bar must be below supply.supply_pressure_bar"
         )
+    if not 2.0 * values["soft_limit_margin"] < values["stroke"]:
+        raise ParameterError(f"{source}: guards.soft_limit_margin = "
+                             f"{values['soft_limit_margin']!r} leaves no band inside the stroke "
+                             f"{values['stroke']!r} m (at most half of it)")
+    for key in ("flow_tolerance", "bulk_modulus_tolerance"):
+        if not values[key] < 1.0:
+            raise ParameterError(f"{source}: guards.{key} = {values[key]!r} must be below 1 "
+                                 f"(a relative error)")
     keys = schema_keys()
     problem = numeric_range.first_problem(values, keys)
     if problem is not None:

@@ -19,8 +19,13 @@ class CommandError(Exception):
     """A command-line value that cannot be used (the message is one line)."""
 
 
-def one_line(exc: BaseException, limit: int = 500) -> str:
-    """The exception's message on one line, at most ``limit`` characters."""
+def one_line(exc: BaseException, limit: int = 1000) -> str:
+    """The exception's message on one line, at most ``limit`` characters.
+
+    1000: a message naming four paths (the C-versus-parameters mismatch names
+    the C folder, both parameter files and the codegen command that fixes it)
+    must keep its last part, the fix, also under a long temporary folder.
+    """
     text = " ".join(str(exc).split())
     return text if len(text) <= limit else text[:limit - 3] + "..."
 

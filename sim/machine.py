@@ -51,6 +51,7 @@ BENCH_TRUTH = {
     "friction.stribeck_velocity": (0.010, "v_s [m/s]"),
     "friction.smoothing_velocity": (0.004, "v_eps [m/s]"),
     "load.force_loop_time_constant": (0.01, "T_L [s] of the load's force loop"),
+    "shutoff.switching_time": (0.01, "[s] load-holding seat valve, open <-> closed"),
     "sensors.noise_seed": (20240917, "numpy default_rng seed of the sensor noise"),
     "loop.computation_delay": (False, "true: u applied one sample late"),
     "mismatch.bulk_modulus_factor": (1.0, "truth / design"),

@@ -19,7 +19,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from cbuild.binding import load_library
 from cbuild.compiler import STRICT_FLAGS
+from codegen.safety import RECOVERY_SAMPLES, STATUS_BITS
 from codegen.wrapper import FIELD_DOCS, StructLayouts
 from design.controller import GAIN_NAMES, MODE_NAMES, VARIANT_MODES
 from design.friction_id import GAIN_NAMES as IDENTIFIER_GAIN_NAMES
@@ -35,16 +37,29 @@ from export.fmu.variables import (
     controller_variables,
 )
 from sim.c_loop import sensor_noise
-from sim.closed_loop import sample_times
+from sim.closed_loop import run_closed_loop, sample_times
+from sim.controllers import WrapperController
 from sim.experiments import experiment_spec, loop_inputs, run_friction_id
-from sim.friction_id import identification_observer_gains, identifier_gains
+from sim.friction_id import (
+    identification_observer_gains,
+    identifier_gains,
+    measured_hydraulic_force,
+)
 from sim.metrics import run_metrics
+from sim.plant import (
+    TRUTH_STATE_NAMES,
+    ShutoffValve,
+    build_actuated_step,
+    equilibrium_state,
+)
+from sim.plant.integration import composed_step
 from sim.setup import make_setup
 
 fmpy = pytest.importorskip("fmpy", reason="needs FMPy: pip install -e '.[test]'")
 from fmpy.validation import validate_fmu  # noqa: E402
 
 REAL_OUTPUTS = ("u", "v_hat", "F_ext_hat", "F_r_hat", "u_unsat")
+FAULT_MASK = sum(1 << bit for bit, kind, _ in STATUS_BITS.values() if kind == "fault")
 
 
 @pytest.fixture(scope="module")
@@ -97,8 +112,9 @@ def test_controller_fmu_on_recorded_inputs_is_bit_identical_to_ctypes(
         expected[RETURN_CODE][k] = code
     signals = np.zeros(n, dtype=[("time", float), *((name, float) for name in
                                                     ("x_p", "p_A", "p_B", "x_d", "dx_d",
-                                                     "ddx_d"))])
+                                                     "ddx_d")), ("cycle", np.int64)])
     signals["time"] = inputs.time
+    signals["cycle"] = np.arange(1, n + 1)      # the cycle counter ctypes' step sends
     for i, name in enumerate(("x_p", "p_A", "p_B")):
         signals[name] = meas[:, i]
     for i, name in enumerate(("x_d", "dx_d", "ddx_d")):
@@ -119,19 +135,24 @@ def test_controller_fmu_on_recorded_inputs_is_bit_identical_to_ctypes(
     for name in ("status", RETURN_CODE):
         assert np.array_equal(np.asarray(result[name][1:], dtype=np.int64),
                               expected[name].astype(np.int64)), name
-    if precision == "double":           # the wrapper adds nothing to a healthy run
-        assert np.array_equal(_bits(expected["u"]), _bits(log.u))
+    # the wrapper's start-up hold (u = 0 for the recovery samples), then no flag
+    # at all on this healthy run
+    assert not expected["u"][:RECOVERY_SAMPLES].any() and expected["u"][RECOVERY_SAMPLES:].any()
+    assert not (expected["status"][RECOVERY_SAMPLES:].astype(np.int64) & FAULT_MASK).any()
 
 
 @pytest.mark.parametrize("fmi", [3, 2])
 @pytest.mark.parametrize("ordering", ["gauss-seidel", "jacobi"])
 def test_two_fmus_in_fmpy_reproduce_experiment_1(fmus, experiment_1, fmi, ordering):
     """Gauss-Seidel (controller first) is the design's loop; Jacobi is the loop
-    with a one-sample computation delay. Each equals the C loop bit for bit."""
-    setup, spec, inputs, log = experiment_1
-    if ordering == "jacobi":
-        inputs = loop_inputs(setup, spec, inputs.gains, inputs.modes, computation_delay=True)
-        log = setup.run(inputs)
+    with a one-sample computation delay. Each equals, bit for bit, the loop of
+    the same PLC wrapper (ctypes) and the C loop's own truth plant functions."""
+    setup, spec, _, _ = experiment_1
+    inputs = loop_inputs(setup, spec, experiment_1[2].gains, experiment_1[2].modes,
+                         computation_delay=ordering == "jacobi")
+    step, sensors = setup.c_plant_functions()
+    wrapper = WrapperController(load_library(setup.c_source), inputs.gains, spec.start_position)
+    log = run_closed_loop(setup.plant, wrapper, inputs, plant_step=step, sensors=sensors)
     run = closed_loop(fmus["controller", fmi, "double"], fmus["plant", fmi, "double"], inputs,
                       sensor_noise(setup.plant, len(inputs.time)), setup.truth.sample_time,
                       ordering)
@@ -141,7 +162,8 @@ def test_two_fmus_in_fmpy_reproduce_experiment_1(fmus, experiment_1, fmi, orderi
     theirs = run_metrics(log, spec.evaluation_start, setup.params.stroke)
     assert ours == theirs
     if ordering == "gauss-seidel":      # README's experiment 1 with the file's friction
-        assert ours["rms_error_m"] < 2.5e-3 and not run.status.any()
+        assert ours["rms_error_m"] < 2.5e-3
+        assert not (run.status[RECOVERY_SAMPLES:] & FAULT_MASK).any()
 
 
 def _slave(path, gains, x_p0):
@@ -164,6 +186,7 @@ def test_a_step_of_n_samples_is_n_samples_and_any_other_step_is_refused(fmus, ex
         slave.set_real(slave.refs(names), [*log.meas[500], *log.reference[500]])
     whole.step(0.0, 3 * tau)
     for k in range(3):              # inputs held: exactly what sub-stepping does
+        parts.set_integer("cycle", k)           # ... with the counter the master advances
         parts.step(k * tau, tau)
     assert _bits(whole.get_real(whole.refs(outputs))).tolist() == \
         _bits(parts.get_real(parts.refs(outputs))).tolist()
@@ -289,6 +312,54 @@ def test_only_the_fmi_functions_leave_the_library(fmus, tmp_path):
         assert symbols and all(s.startswith(f"fmi{fmi}") for s in symbols), symbols
 
 
+def test_the_controller_fmu_has_the_cycle_input_and_the_enable_output():
+    """The wrapper's cycle counter is a UInt32 input the FMU sub-steps, its drive
+    enable an Int32 output (no edit to export/: both come from the layouts)."""
+    by_name = controller_spec("double").variables.by_name()
+    assert by_name["cycle"].causality == "input" and by_name["cycle"].counter
+    assert by_name["enable"].causality == "output" and by_name["enable"].kind == "Int32"
+
+
+def test_the_plant_fmus_enable_closes_the_load_holding_valve(fmus, experiment_1):
+    """The plant FMU's ``enable`` input drives the truth's shut-off valve: with u held
+    at 0.5, dropping enable ramps the valve shut over its switching time and the
+    piston stops; each sample equals the simulator's step (``composed_step`` while
+    the valve is open, ``build_actuated_step`` at the ramp's opening otherwise)."""
+    setup = experiment_1[0]
+    plant = setup.plant
+    step, actuated = composed_step(plant.pieces, plant.truth), build_actuated_step(plant.truth)
+    h = plant.truth.sample_time / plant.truth.substeps
+    slave = Slave(fmus["plant", 3, "double"], "plant")
+    x_p0 = setup.params.stroke / 2
+    slave.set_real(slave.refs(["x_p0", "F_load0"]), [x_p0, 0.0])
+    inputs = {n for n, v in slave.variables.items() if v.causality == "input"}
+    assert {"u", "enable"} <= inputs and slave.variables["enable"].type == "Int32"
+    slave.start()
+    valve = ShutoffValve(plant.truth)
+    x = np.array(equilibrium_state(plant.truth, x_p0, 0.0), dtype=float)
+    vr_true = slave.refs([f"{n}_true" for n in TRUTH_STATE_NAMES])
+    u, closed_at, speeds = 0.5, 30, []
+    for k in range(90):
+        enable = int(k < closed_at)
+        slave.set_real(slave.refs(["u", "F_load_ref"]), [u, 0.0])
+        slave.set_integer("enable", enable)
+        slave.step(k * plant.truth.sample_time, plant.truth.sample_time)
+        opening = valve(enable)
+        x = np.asarray((step(x, u, 0.0, plant.theta, h) if opening == 1.0
+                        else actuated(x, u, 0.0, opening, 1.0))).ravel()
+        fmu_x = np.array(slave.get_real(vr_true))
+        # the same operations in CasADi's evaluator and in the compiled C: rounding only
+        np.testing.assert_allclose(fmu_x, x, rtol=1e-9, atol=1e-12, err_msg=f"sample {k}")
+        speeds.append(fmu_x[1])
+    slave.close()
+    moving = speeds[closed_at - 1]
+    assert moving > 0.1                              # the open valve drives the piston [m/s]
+    assert valve.opening == 0.0
+    # the shut valve stops it: what is left after the ramp is the truth's creep,
+    # under 0.1 % of the speed it had (0.04 % at the end of this run)
+    assert abs(speeds[-1]) < 1e-3 * moving
+
+
 @pytest.fixture(scope="module")
 def identification_run():
     """(setup, inputs, result) of the first 4 s of the friction-id experiment with the
@@ -306,8 +377,10 @@ def identification_run():
 def _identification_signals(inputs, log, identify):
     signals = np.zeros(len(inputs.time), dtype=[
         ("time", float), *((name, float) for name in ("x_p", "p_A", "p_B", "x_d", "dx_d",
-                                                      "ddx_d")), (IDENTIFY_INPUT, bool)])
+                                                      "ddx_d")), (IDENTIFY_INPUT, bool),
+        ("cycle", np.int64)])
     signals["time"] = inputs.time
+    signals["cycle"] = np.arange(1, len(inputs.time) + 1)   # the PLC's cycle counter
     for i, name in enumerate(("x_p", "p_A", "p_B")):
         signals[name] = log.meas[:, i]
     for i, name in enumerate(("x_d", "dx_d", "ddx_d")):
@@ -316,13 +389,43 @@ def _identification_signals(inputs, log, identify):
     return signals
 
 
+def _identification_through_the_wrapper(setup, c_library, inputs, log, identify,
+                                        estimator) -> dict:
+    """The identification composed in Python from the generated C through ctypes:
+    ``hydrosmc_step`` (with its start-up hold and guards) and ``friction_id_step``,
+    the friction gains set to the running estimates clipped at zero while
+    ``identify`` is true and back to ``inputs.gains`` after it."""
+    ctl = c_library.controller(inputs.gains, x_p0=float(inputs.x0[0]))
+    step = setup.generated("friction_id_step")
+    state = np.zeros(3)
+    n = len(inputs.time)
+    out = {"u": np.zeros(n), "history": np.zeros((n, 2))}
+    for k in range(n):
+        if identify[k]:
+            gains = np.array(inputs.gains)
+            gains[3], gains[4] = max(state[1], 0.0), max(state[2], 0.0)
+            ctl.set_params(gains)
+        elif k > 0 and identify[k - 1]:
+            ctl.set_params(inputs.gains)
+        _, result = ctl.step(log.meas[k], log.reference[k], inputs.modes, cycle=k + 1)
+        out["u"][k] = result["u"]
+        if identify[k]:
+            force = float(measured_hydraulic_force(setup.params, log.meas[k]))
+            state = np.asarray(step(state, result["v_hat"], force, estimator),
+                               dtype=float).ravel()
+        out["history"][k] = state[1:3]
+    return out
+
+
 @pytest.mark.parametrize("fmi", [3, 2])
 def test_the_controller_fmu_identifies_friction_as_the_simulator_does(
-        fmus, identification_run, fmi):
-    """On the recorded readings of the identification run, the FMU's estimator
-    (the generated friction_id_step behind the same wrapper) gives the run's
-    (nu_hat, F_c0_hat) and valve command bit for bit; with identify_friction
-    false from 3 s on the estimates hold."""
+        fmus, identification_run, c_libraries, fmi):
+    """On the recorded readings of the simulator's identification run, the FMU
+    (wrapper and generated friction_id_step behind the FMI glue) gives, bit for
+    bit, the same generated functions composed through ctypes; with
+    identify_friction false from 3 s on the estimates hold. The simulator's run
+    is the raw law without the wrapper's start-up hold; its estimates at 3 s
+    agree to 1 %."""
     setup, inputs, result = identification_run
     log = result.log
     n = len(inputs.time)
@@ -339,11 +442,16 @@ def test_the_controller_fmu_identifies_friction_as_the_simulator_does(
         input=_identification_signals(inputs, log, identify), start_values=start,
         output=["u", "nu_hat", "F_c0_hat", "status"], output_interval=setup.params.sample_time,
         fmi_type="CoSimulation")
+    expected = _identification_through_the_wrapper(setup, c_libraries["double"], inputs, log,
+                                                   identify, estimator)
     for column, name in enumerate(("nu_hat", "F_c0_hat")):
-        assert np.array_equal(_bits(run[name][1:stop_at + 1]),
-                              _bits(result.history[:stop_at, column])), name
+        assert np.array_equal(_bits(run[name][1:]), _bits(expected["history"][:, column])), name
         held = np.asarray(run[name][stop_at + 1:])
         assert np.all(held == run[name][stop_at]), name
-    assert np.array_equal(_bits(run["u"][1:stop_at + 1]), _bits(log.u[:stop_at]))
-    assert result.history[stop_at - 1, 0] > 0 and result.history[stop_at - 1, 1] > 0
+    assert np.array_equal(_bits(run["u"][1:]), _bits(expected["u"]))
+    identified = expected["history"][stop_at - 1]
+    assert np.all(identified > 0)
+    # the wrapper's start-up hold delays the adaptation by its recovery samples
+    # only (0.35 % and 0.11 % apart at 3 s): 1 % says "the same identification"
+    assert np.allclose(identified, result.history[stop_at - 1], rtol=0.01)
     assert not np.any(np.asarray(run["status"]) & 0x00FF0000)   # no parameter refused

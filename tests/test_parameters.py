@@ -114,12 +114,19 @@ def test_adc_bits_is_a_plausible_integer(tmp_path, value, message):
 
 
 def test_reading_noise_adds_the_adc_rounding(params):
-    """RMS error of a reading: transducer noise and the ADC step's uniform rounding."""
+    """RMS error of a reading: transducer noise and the ADC step's uniform rounding,
+    scaled over the stroke (the figure the default law is derived for)."""
     step = params.stroke / (2 ** params.adc_bits - 1)
     noise = params.position_noise_volt * params.stroke / params.full_scale_voltage
     assert params.position_noise_rms == pytest.approx(math.hypot(noise, step / math.sqrt(12)),
                                                       rel=1e-12)
     assert noise < params.position_noise_rms < noise + step
+
+
+def test_soft_limit_margin_must_leave_a_band(tmp_path):
+    """Two margins at least as long as the stroke leave no reference the controller accepts."""
+    assert_error(tmp_path, edited("guards", "soft_limit_margin", "0.235"),
+                 "guards.soft_limit_margin", "leaves no band")
 
 
 def test_units_are_converted_to_si(params):

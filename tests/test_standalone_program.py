@@ -15,9 +15,19 @@ import numpy as np
 import pytest
 
 from cbuild import compiler
+from codegen.safety import RECOVERY_SAMPLES, STATUS_BITS
 from design.controller import initial_state
 from support.codegen import PRECISIONS, object_dir
-from support.standalone import CSV_COLUMNS, SinusoidRun, render_standalone_main, sinusoid_signals
+from support.standalone import (
+    CSV_COLUMNS,
+    SinusoidRun,
+    render_standalone_main,
+    sinusoid_signals,
+)
+
+RECOVERING = 1 << STATUS_BITS["RECOVERING"][0]
+#: The fault bits (info bits such as SATURATED may accompany the start-up hold).
+FAULT_MASK = sum(1 << bit for bit, kind, _ in STATUS_BITS.values() if kind == "fault")
 
 RUN = SinusoidRun()   # the design's default gains, as shipped in hydrosmc_default_params
 SETTLED = 1.0         # [s] metrics after the start-up transient
@@ -58,8 +68,8 @@ def run_ctypes(controller_library, plant_library, params, start_shift=0.0,
     for k in range(run.samples(params)):
         t, x_d, dx_d, ddx_d = sinusoid_signals(run, params.sample_time, k)
         reading = x[0] if position_noise is None else x[0] + position_noise[k]
-        code, out = controller.step([reading, x[2], x[3]], [x_d, dx_d, ddx_d], run.modes)
-        assert code == 0
+        code, out = controller.step([reading, x[2], x[3]], [x_d, dx_d, ddx_d], run.modes, k)
+        assert code == 0 or (k < RECOVERY_SAMPLES and (out["status"] & FAULT_MASK) == RECOVERING)
         stored_x_d = controller_library.real(x_d).value     # as the C input struct holds it
         rows.append([t, stored_x_d, *x[:4], out["u"], out["v_hat"], out["F_ext_hat"],
                      out["F_r_hat"], out["status"]])
@@ -70,9 +80,12 @@ def run_ctypes(controller_library, plant_library, params, start_shift=0.0,
 
 
 def run_symbolic(design, params) -> dict[str, np.ndarray]:
-    """The same loop with the casadi.Functions (no C)."""
-    state = initial_state(params, RUN.offset)
+    """The same loop with the casadi.Functions (no C), started as the wrapper
+    starts: the observer at the first reading holding the measured force
+    (z2 = -F_L / m_k), u = 0 for the recovery samples."""
     x = np.array(RUN.initial_plant_state(params))
+    state = initial_state(params, x[0])
+    state[2] = -(params.piston_area * (x[2] - params.area_ratio * x[3])) / params.moving_mass
     gains, modes = RUN.gains(params), np.array(RUN.modes, dtype=float)
     rows = []
     for k in range(RUN.samples(params)):
@@ -80,9 +93,10 @@ def run_symbolic(design, params) -> dict[str, np.ndarray]:
         outputs = design.controller_step([x[0], x[2], x[3]], [x_d, dx_d, ddx_d], state, gains,
                                          modes)
         u, state, v_hat, f_ext_hat, f_r_hat, _ = (np.array(v).ravel() for v in outputs)
-        rows.append([t, x_d, *x[:4], u[0], v_hat[0], f_ext_hat[0], f_r_hat[0], np.nan])
+        command = 0.0 if k < RECOVERY_SAMPLES else u[0]
+        rows.append([t, x_d, *x[:4], command, v_hat[0], f_ext_hat[0], f_r_hat[0], np.nan])
         f_r = float(design.friction_model(x[1], params.friction_viscous, params.friction_coulomb))
-        x = np.array(design.valve_plant_step(x, u[0], RUN.load, f_r)).ravel()
+        x = np.array(design.valve_plant_step(x, command, RUN.load, f_r)).ravel()
     table = np.array(rows)
     return {name: table[:, i] for i, name in enumerate(CSV_COLUMNS)}
 
@@ -162,34 +176,33 @@ def _ensemble_bound(reference: np.ndarray) -> float:
 def test_float_controller_accuracy_loss_on_experiment_2(c_libraries, params):
     """Float controller against the double plant (a PLC with a single-precision
     FPU on the real cylinder), as an ensemble, against the double controller
-    with a position noise of the size float rounding has.
+    on the same ensemble of starts.
 
     One trajectory says little: the discontinuous observer switches on the
-    sign of sigma = z0 - x_p, and the float loop follows a different, equally
-    plausible trajectory for every nanometre of start position (its settled
-    max error ranges 0.7..2.6 mm over +-8 nm). Float resolves positions near
-    0.1 m to one ulp = 7.45e-9 m; sigma carries the rounding of x_p (ulp/2)
-    and of z0's update (four additions at ulp/2 each), at most 2.5 ulp, so
-    float is modelled as the double controller with a uniform position noise
-    of +-2 ulp (seeded). Asserted: over 16 start shifts (float) and 16 noise
-    seeds (double), the float ensemble's mean RMS error, max error and max
-    load-estimate error are each within 3 standard errors of the noisy
-    double ensemble's mean (:func:`_ensemble_bound`). A float build that
-    loses accuracy beyond its rounding (a constant or a function in the
-    wrong precision, an ill-conditioned rewrite) moves the means outside.
+    sign of sigma = z0 - x_p, and the loop follows a different, equally
+    plausible trajectory for every nanometre of start position
+    (:func:`test_float_moves_the_loop_no_more_than_a_nanometre_does`).
+    So both precisions run the same 16 start shifts (-8..8 nm): the double
+    ensemble samples the trajectories a start perturbation reaches, the float
+    one those its rounding reaches on top. Asserted: the float ensemble's mean
+    RMS error, max error and max load-estimate error are each within 3
+    standard errors of the double ensemble's mean (:func:`_ensemble_bound`). A
+    float build that loses accuracy beyond its rounding (a constant or a
+    function in the wrong precision, an ill-conditioned rewrite) moves the
+    means outside. (An earlier form modelled float as the double controller
+    with +-2 ulp of uniform position noise, 16 noise seeds: perturbed
+    differently from the float runs, that ensemble's RMS mean sat 2.4 standard
+    errors below the same ensemble at +-1, 3 or 4 ulp, and the comparison
+    failed on a draw, not on float.)
     """
-    ulp = float(np.spacing(np.float32(RUN.offset)))
-    samples = RUN.samples(params)
-    single = [run_ctypes(c_libraries["float"], c_libraries["double"], params,
-                         start_shift=k * 1e-9)
-              for k in (*range(-ENSEMBLE // 2, 0), *range(1, ENSEMBLE // 2 + 1))]
-    noisy = [run_ctypes(c_libraries["double"], c_libraries["double"], params,
-                        position_noise=np.random.default_rng(seed).uniform(-2 * ulp, 2 * ulp,
-                                                                           samples))
-             for seed in range(ENSEMBLE)]
+    shifts = [k * 1e-9 for k in (*range(-ENSEMBLE // 2, 0), *range(1, ENSEMBLE // 2 + 1))]
+    single = [run_ctypes(c_libraries["float"], c_libraries["double"], params, start_shift=shift)
+              for shift in shifts]
+    double = [run_ctypes(c_libraries["double"], c_libraries["double"], params, start_shift=shift)
+              for shift in shifts]
     for metric in (lambda run: tracking_rms(run, params), settled_max_error, settled_load_error):
         float_runs = np.array([metric(run) for run in single])
-        double_runs = np.array([metric(run) for run in noisy])
+        double_runs = np.array([metric(run) for run in double])
         assert np.mean(float_runs) <= _ensemble_bound(double_runs), (float_runs, double_runs)
 
 

@@ -19,6 +19,7 @@ import pytest
 from cbuild import target as tgt
 from codegen.plcshape import FP_PRAGMA
 from codegen.project import default_out_dir
+from codegen.safety import RECOVERY_SAMPLES, STATUS_BITS
 from reports.bench import target as bench_target
 from support.codegen import PRECISIONS
 
@@ -44,12 +45,13 @@ def measured(build_root):
 
 @pytest.fixture(scope="module")
 def inputs(build_root, measured):
-    return build_root / "runs" / "recorded_inputs.bin"
+    """The recorded inputs of each precision (each from its own closed loop)."""
+    return {p: build_root / "runs" / bench_target.recorded_inputs_name(p) for p in PRECISIONS}
 
 
 @pytest.fixture(scope="module")
 def hosts(build_root, inputs):
-    return {p: tgt.run_replay(tgt.build_replay(default_out_dir(p), None, build_root), inputs,
+    return {p: tgt.run_replay(tgt.build_replay(default_out_dir(p), None, build_root), inputs[p],
                               build_root / "runs") for p in PRECISIONS}
 
 
@@ -90,12 +92,16 @@ def test_the_replay_exercises_the_guards(hosts):
     tested too): error codes and several distinct fault bits."""
     records = hosts["float"].records
     faults = records[bench_target.RECORDED_SAMPLES:]
-    assert (records["code"][:bench_target.RECORDED_SAMPLES] == 0).mean() > 0.99
+    # after the start-up hold (RECOVERING for the recovery samples) every normal sample is OK
+    assert (records["code"][RECOVERY_SAMPLES:bench_target.RECORDED_SAMPLES] == 0).all()
     assert (faults["code"] != 0).sum() > 20
     bits = 0
     for status in faults["status"]:
         bits |= int(status)
-    assert bin(bits & 0x3F00).count("1") >= 4        # sensor bits 8..13: >= 4 kinds
+    # the sensor and model fault bits 8..15 (the wrapper's layout: MASS_BALANCE_B is
+    # 15), RECOVERING (14) aside: >= 4 kinds
+    sensor_faults = 0xFF00 & ~(1 << STATUS_BITS["RECOVERING"][0])
+    assert bin(bits & sensor_faults).count("1") >= 4
 
 
 def test_m4f_float_step_within_the_instruction_budget(measured):
@@ -121,7 +127,7 @@ def test_m4f_results_do_not_depend_on_the_optimization_level(flags, build_root, 
     """The same bits at -O0, -Os and in GNU mode at -O1."""
     build = tgt.build_replay(default_out_dir("float"), tgt.BOARDS["cortex-m4f"], build_root,
                              flags)
-    replay = tgt.run_replay(build, inputs, build_root / "runs")
+    replay = tgt.run_replay(build, inputs["float"], build_root / "runs")
     assert len(tgt.differing_steps(hosts["float"].records, replay.records)) == 0
 
 
@@ -138,7 +144,7 @@ def test_without_the_pragma_the_risky_flags_change_the_results(build_root, input
     build = tgt.build_replay(folder, tgt.BOARDS["cortex-m4f"], build_root,
                              bench_target.RISKY_FLAGS)
     assert tgt.fused_operations(build.objects, build.board) > 0
-    replay = tgt.run_replay(build, inputs, build_root / "runs")
+    replay = tgt.run_replay(build, inputs["float"], build_root / "runs")
     assert len(tgt.differing_steps(hosts["float"].records, replay.records)) > 0
 
 

@@ -13,12 +13,14 @@ paper's, unscaled, also on a machine). Writes the figures and
     hydrosmc sim friction-id --controller symbolic
     hydrosmc sim sinusoidal --friction 83.3 20
     hydrosmc sim sine-squared --help          # what sine-squared does
+    hydrosmc sim faults --scenario sim/fault_scenarios/x_p-wire-break.toml --json
+    hydrosmc sim faults --machine examples/boom   # the whole shipped campaign on a machine
 
 A load experiment whose file says ``friction = "identified"`` first runs the
 file's friction identification (phase 1, as on the bench) unless ``--friction
 NU FC`` gives the values. ``--out``, ``--friction`` and whether the C was
 generated from the simulated parameters are checked before anything runs
-(one line, exit status 1).
+(one line, exit status 1), and so is every ``--scenario`` file.
 """
 from __future__ import annotations
 
@@ -34,10 +36,11 @@ from design.machine import MachineFolder
 from design.parameters import DEFAULT_PARAMS_FILE
 from hydrosmc.arguments import friction_values, one_line, output_folder
 from reports.experiment_report import comparison_table, friction_table, save_experiment, stdout_json
-from reports.fault_report import fault_table, write_fault_report
+from reports.fault_report import campaign_table, write_campaign_report
 from sim.experiment_file import PAPER_EXPERIMENTS, identification_of, load_experiments
 from sim.experiments import make_setup, run_friction_id, run_load_experiment
-from sim.faults import run_all
+from sim.fault_scenario import load_scenario
+from sim.faults import campaign_files, run_campaign
 from sim.setup import check_c_matches, resolve_inputs
 
 LOG = logging.getLogger(__name__)
@@ -58,6 +61,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--experiments", default=None, metavar="FILE",
                         help="experiments file, or 'paper' for the paper's (default: the "
                              "machine's experiments.toml, else the paper's)")
+    parser.add_argument("--scenario", type=Path, action="append", default=None, metavar="FILE",
+                        help="faults: a scenario file (repeatable; default: every file of "
+                             "sim/fault_scenarios)")
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object with the metrics on stdout")
     parser.add_argument("--controller", choices=("c", "symbolic"), default="c",
@@ -94,8 +100,8 @@ def describe(args: argparse.Namespace) -> str:
     """The help text: the options, then what NAME does (or every experiment of the file)."""
     text = args.sim_parser.format_help()
     if args.name == "faults":
-        return text + "\nfaults: the closed-loop fault scenarios of sim/faults.py (sensor " \
-                      "dropout, stuck sensor, pressure spike, overload, supply drop).\n"
+        return text + "\nfaults: fault scenario files (sim/fault_scenarios/*.toml: sensor, " \
+                      "valve, timing and reference faults), each with its healthy twin.\n"
     try:
         path = experiments_path(args)
         specs = load_experiments(path)
@@ -183,10 +189,15 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_faults(args: argparse.Namespace) -> int:
-    """``hydrosmc sim faults``: every scenario of :mod:`sim.faults`, one figure each and
-    ``metrics.json``; ``--out``, ``--json``, ``--params``, ``--truth``, ``--c-source`` and
-    ``--machine`` apply."""
+    """``hydrosmc sim faults``: the scenario files of ``--scenario`` (default: the
+    shipped campaign) through the generated wrapper, each with its healthy twin;
+    ``campaign.json``, ``campaign.md`` and a figure per fault class into the
+    output folder. ``--json`` prints one scenario's JSON object (a list for
+    several); ``--params``, ``--truth``, ``--c-source`` and ``--machine`` apply."""
     folder = output_folder(default_folder(args), "--out")
+    files = args.scenario if args.scenario else campaign_files()
+    for path in files:
+        load_scenario(path)             # a bad file: one line naming it and the key, now
     try:
         setup = make_setup("symbolic", params_path=args.params, truth_path=args.truth,
                            machine=args.machine)
@@ -195,15 +206,16 @@ def run_faults(args: argparse.Namespace) -> int:
             c_source = (setup.machine_folder.generated_c("double") if setup.machine_folder
                         else "double")
         check_c_matches(c_source, setup.params_path or DEFAULT_PARAMS_FILE)
-        runs = run_all(setup=setup, library=load_library(c_source))
+        runs = run_campaign(files, setup, load_library(c_source))
     except Exception as exc:            # a clear one-line message, not a traceback
         LOG.error("hydrosmc sim faults failed: %s", one_line(exc))
         LOG.debug("details", exc_info=True)
         return 1
-    metrics = write_fault_report(runs, folder)
-    LOG.info("wrote metrics.json and %d figures to %s", len(runs), folder)
+    data = write_campaign_report(runs, folder)
+    LOG.info("wrote campaign.json, campaign.md and the class figures to %s", folder)
     if args.json:
-        sys.stdout.write(json.dumps(metrics) + "\n")
+        scenarios = data["scenarios"]
+        sys.stdout.write(json.dumps(scenarios[0] if len(scenarios) == 1 else scenarios) + "\n")
     else:
-        sys.stdout.write(fault_table(runs) + "\n")
+        sys.stdout.write(campaign_table(runs) + "\n")
     return 0

@@ -7,7 +7,8 @@
 * :mod:`sim.plant.stiffness` -- the stiffest mode of the equations, which
   bounds the integration step;
 * :mod:`sim.plant.model` -- the named casadi.Functions (one sample of RK4
-  substeps, sensors) and the CVODES reference.
+  substeps, sensors; the step with the actuator's faults as inputs, the
+  load-holding shut-off valve's ramp) and the CVODES reference.
 """
 from .equations import (
     N_TRUTH,
@@ -16,11 +17,17 @@ from .equations import (
     TRUTH_STATE_NAMES,
     truth_friction_force,
 )
-from .model import TruthPlant, build_truth_plant, cvodes_step_function, equilibrium_state
+from .model import (
+    ShutoffValve,
+    TruthPlant,
+    build_actuated_step,
+    build_truth_plant,
+    cvodes_step_function,
+    equilibrium_state,
+)
 from .parameters import DEFAULT_TRUTH_FILE, TruthParams, load_truth_params
 
 __all__ = ["DEFAULT_TRUTH_FILE", "N_TRUTH", "SENSED_STATES", "TRUTH_STATE_DOCS",
-           "TRUTH_STATE_NAMES",
-           "TruthParams", "TruthPlant",
-           "build_truth_plant", "cvodes_step_function", "equilibrium_state", "load_truth_params",
-           "truth_friction_force"]
+           "TRUTH_STATE_NAMES", "ShutoffValve", "TruthParams", "TruthPlant",
+           "build_actuated_step", "build_truth_plant", "cvodes_step_function",
+           "equilibrium_state", "load_truth_params", "truth_friction_force"]

@@ -23,7 +23,11 @@ Physics beyond the design model (numbers in ``sim/plant/truth_plant.toml``):
 * friction ``nu v + (F_c + (F_s - F_c) / (1 + (v/v_s)^2)) sigma(v)``, sigma a
   regularized sign with slope ``1/v_eps`` at 0 that is exactly +-1 beyond
   ``15/8 v_eps``;
-* load: ``F_load' = (F_load_ref - F_load) / T_L`` (or ``F_load = F_load_ref``).
+* load: ``F_load' = (F_load_ref - F_load) / T_L`` (or ``F_load = F_load_ref``);
+* for the fault campaign (:func:`build_actuated_step`): a load-holding
+  shut-off valve in both port lines (its opening, 1 open .. 0 closed, scales
+  both valve flows; :class:`ShutoffValve` ramps it over the truth file's
+  switching time) and a spool that can jam (``spool_free`` = 0 freezes it).
 
 Integration (``sim/plant/integration.py``): classic RK4, ``substeps`` steps per
 sample (the file's accuracy floor, 12, or more, as the stiffest mode needs:
@@ -39,13 +43,17 @@ than real time (docs/benchmarks.md).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from .equations import N_TRUTH, sensor_expr, truth_rhs_expr
-from .integration import StepPieces, build_pieces, sample_function
+from design.discretization import rk4_step
+
+from .equations import N_TRUTH, amplified_rhs_expr, sensor_expr, truth_rhs_expr
+from .integration import StepPieces, build_pieces, clamp_state, sample_function
 from .parameters import TruthParams
+from .runtime import Registry, parametric_truth
 from .stiffness import resolve_substeps
 
 
@@ -126,6 +134,86 @@ def build_truth_plant(truth: TruthParams, pieces: StepPieces | None = None) -> T
                           ["x_truth", "noise_volt"], ["meas"])
     return TruthPlant(rhs=truth_rhs_function(truth), step=sample_function(pieces, truth),
                       sensors=sensors, truth=truth, pieces=pieces)
+
+
+def actuated_step_with_theta(truth: TruthParams) -> tuple[ca.Function, np.ndarray, float]:
+    """The actuated step as one SX unit with the truth values as run-time inputs.
+
+    Returns ``(step, theta, h)``: ``step(x_truth, u, F_load_ref,
+    shutoff_opening, spool_free, theta, h) -> x_next`` (the form emitted as C,
+    :mod:`sim.fault_plant`), and the ``theta`` and substep ``h`` [s] of
+    ``truth`` to call it with. Composed as
+    :func:`sim.plant.integration.sample_function` composes the healthy
+    ``rk4`` step: its start piece, then ``substeps`` RK4 substeps with theta
+    an input (CasADi cannot fold products of constants, so each rounds as in
+    the healthy step), the cavitation clamp after each.
+    """
+    truth = resolve_substeps(truth)         # the same substeps as build_truth_plant
+    substeps = truth.substeps
+    if substeps is None:                      # resolve_substeps always sets it
+        raise RuntimeError("the truth plant's substeps were not resolved")
+    registry = Registry()
+    sym = parametric_truth(truth, registry)
+    x, f_ref = ca.SX.sym("x_truth", N_TRUTH), ca.SX.sym("F_load_ref")
+    u_valve, h = ca.SX.sym("u_valve"), ca.SX.sym("h")
+    opening, free = ca.SX.sym("shutoff_opening"), ca.SX.sym("spool_free")
+    rhs = amplified_rhs_expr(sym, x, u_valve, f_ref, opening, free)
+    theta = registry.theta()
+    step_length: Any = h          # a symbol: one substep function for any h (as integration)
+    held = ca.Function("truth_rhs_actuated", [x, u_valve, f_ref, opening, free, theta], [rhs])
+    substep = ca.Function(
+        "truth_rk4_actuated_substep", [x, u_valve, f_ref, opening, free, theta, h],
+        [clamp_state(truth, rk4_step(held, x, (u_valve, f_ref, opening, free, theta), step_length),
+                     f_ref)])
+    start = build_pieces(truth, "rk4").start   # the healthy step's clamp and amplifier
+    u = ca.SX.sym("u")
+    x_next, valve = start(x, u, f_ref)
+    held_opening = ca.fmin(ca.fmax(opening, 0), 1)
+    for _ in range(substeps):
+        x_next = substep(x_next, valve, f_ref, held_opening, free, theta, h)
+    step = ca.Function("truth_plant_actuated_step", [x, u, f_ref, opening, free, theta, h],
+                       [x_next], ["x_truth", "u", "F_load_ref", "shutoff_opening",
+                                  "spool_free", "theta", "h"], ["x_next"])
+    return step, registry.values(truth), truth.sample_time / substeps
+
+
+def build_actuated_step(truth: TruthParams) -> ca.Function:
+    """``truth_plant_actuated_step(x_truth, u, F_load_ref, shutoff_opening, spool_free)``.
+
+    The step of :func:`build_truth_plant` with the actuator's faults as inputs,
+    held over the sample: ``shutoff_opening`` in [0, 1] (the load-holding
+    valve, 1 = open) and ``spool_free`` (1 = the spool follows u, 0 = jammed
+    where it is). With both at 1 it is the healthy ``rk4`` step bit for bit
+    (:func:`actuated_step_with_theta`; the two factors multiply by exactly
+    1.0). Built separately (the fault campaign needs it, the experiments do not).
+    """
+    step, theta, h = actuated_step_with_theta(truth)
+    X, U, F = ca.MX.sym("x_truth", N_TRUTH), ca.MX.sym("u"), ca.MX.sym("F_load_ref")
+    S, J = ca.MX.sym("shutoff_opening"), ca.MX.sym("spool_free")
+    x_next = step(X, U, F, S, J, ca.MX(ca.DM(theta)), ca.MX(h))
+    return ca.Function("truth_plant_actuated_step", [X, U, F, S, J], [x_next],
+                       ["x_truth", "u", "F_load_ref", "shutoff_opening", "spool_free"],
+                       ["x_next"])
+
+
+class ShutoffValve:
+    """The load-holding shut-off valve's opening, ramped over its switching time.
+
+    ``opening(enable)`` advances one sample: the opening moves towards 1
+    (enable nonzero) or 0 by at most ``tau / switching_time`` per sample, a
+    linear stroke between open and closed (a seat valve's switching time on
+    its data sheet). The value returned is held over the next sample.
+    """
+
+    def __init__(self, truth: TruthParams, opening: float = 1.0):
+        self.rate = truth.sample_time / truth.shutoff_switching_time
+        self.opening = float(opening)
+
+    def __call__(self, enable) -> float:
+        target = 1.0 if enable else 0.0
+        step = max(-self.rate, min(self.rate, target - self.opening))
+        self.opening = min(1.0, max(0.0, self.opening + step))
+        return self.opening
 
 
 def equilibrium_state(truth: TruthParams, x_p0: float | ca.SX, f_load0: float | ca.SX = 0.0):

@@ -2,9 +2,10 @@
 
 ``sim/plant/truth_plant.toml`` holds only what the design does not know
 (spool travel limit, flow smoothing, cavitation, relief, end stops, Stribeck
-friction, the load cylinder's lag, the noise seed, the integration floor) and
-mismatch factors. Every Table 1, bench, valve and sensor number comes from the
-design's parameter file through :func:`design.load_params`; the validation reuses the
+friction, the load cylinder's lag, the shut-off valve's switching time, the
+noise seed, the integration floor) and mismatch factors. Every Table 1, bench,
+valve and sensor number comes from the design's parameter file through
+:func:`design.load_params`; the validation reuses the
 design's checks, so a wrong key fails with the same kind of
 :class:`design.parameters.ParameterError` naming the file and the key.
 """
@@ -60,6 +61,7 @@ class TruthParams:
     stribeck_velocity: float         #: [m/s]
     smoothing_velocity: float        #: v_eps, stick slope 1/v_eps [m/s]
     load_time_constant: float        #: T_L [s], 0 = ideal force source
+    shutoff_switching_time: float    #: the shut-off valve's full stroke, open <-> closed [s]
     noise_seed: int                  #: numpy default_rng seed
     min_substeps: int                #: RK4 steps per sample at least: the accuracy floor
     computation_delay: bool          #: u applied one sample late
@@ -169,6 +171,7 @@ _SCHEMA = {
     ("friction", "stribeck_velocity"): ("stribeck_velocity", None, "positive"),
     ("friction", "smoothing_velocity"): ("smoothing_velocity", None, "positive"),
     ("load", "force_loop_time_constant"): ("load_time_constant", None, "nonnegative"),
+    ("shutoff", "switching_time"): ("shutoff_switching_time", None, "positive"),
     ("sensors", "noise_seed"): ("noise_seed", None, "seed"),
     ("integration", "min_substeps"): ("min_substeps", None, "count"),
     ("loop", "computation_delay"): ("computation_delay", None, "flag"),

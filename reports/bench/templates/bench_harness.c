@@ -123,10 +123,11 @@ static int step_once(const inputs_t *in, long row, casadi_real *state_next, casa
 /* One hydrosmc_step on row `row` (the wrapper keeps its own memory). The
  * rows are replayed cyclically: at the wrap the recorded position jumps back,
  * which the wrapper's guards would flag (POSITION_JUMP), so the controller is
- * restarted there, at the first row's position. */
+ * restarted there, at the first row's position (and its start-up hold is no error). */
 static int plc_once(hydrosmc_controller *ctl, const inputs_t *in, long row, hydrosmc_output *out) {
   hydrosmc_input input;
   const casadi_real *values = in->data + row * ROW_WIDTH;
+  int code;
   if (row == 0 && hydrosmc_init(ctl, NULL, values[0]) != HYDROSMC_OK) return 1;
   input.x_p = values[0];
   input.p_A = values[1];
@@ -137,7 +138,12 @@ static int plc_once(hydrosmc_controller *ctl, const inputs_t *in, long row, hydr
   input.load_compensation = in->modes[0] > (casadi_real) 0.5;
   input.friction_compensation = in->modes[1] > (casadi_real) 0.5;
   input.velocity_from_filter = in->modes[2] > (casadi_real) 0.5;
-  return hydrosmc_step(ctl, &input, out);
+  input.cycle = (uint32_t) row;   /* one cycle per row; the restart at row 0 forgets it */
+  code = hydrosmc_step(ctl, &input, out);
+  /* after each (re)start the wrapper holds u = 0 for the recovery samples */
+  if (code == HYDROSMC_ERR_FAULT && row < (long) HYDROSMC_RECOVERY_SAMPLES
+      && (out->status & HYDROSMC_STATUS_FAULT_MASK) == HYDROSMC_STATUS_RECOVERING) return 0;
+  return code;
 }
 
 static int time_calls(const char *mode, const inputs_t *in, long calls, long batch) {
