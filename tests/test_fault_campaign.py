@@ -35,7 +35,14 @@ from sim.fault_injection import Injector
 from sim.fault_loop import run_fault_loop
 from sim.fault_plant import build_fault_plant
 from sim.fault_scenario import Scenario
-from sim.faults import CAMPAIGN_DIR, FLAG_MASK, campaign_files, run_campaign, startup_end
+from sim.faults import (
+    CAMPAIGN_DIR,
+    FLAG_MASK,
+    campaign_files,
+    run_campaign,
+    run_scenario,
+    startup_end,
+)
 
 #: Noise seeds of the false-alarm test of experiment 1 (the requirement: 100).
 FALSE_ALARM_SEEDS = 100
@@ -187,3 +194,22 @@ class StartedLikeTheWrapper:
             out[0] = 0.0
         self.calls += 1
         return tuple(out)
+
+
+@pytest.mark.slow   # the cycle scenarios and their twins with the float build, ~15 s
+def test_the_float_build_catches_missed_cycles_in_closed_loop(symbolic_setup):
+    """The float wrapper (a PLC with a single-precision FPU) against the truth
+    plant on every cycle scenario: flagged within 10 ms, the piston held within
+    the travel bound, safe outputs from the flag on. (Before the cycle counter,
+    float never flagged a missed cycle: its timing check compared times.)"""
+    float_library = load_library("float")
+    plant = build_fault_plant(symbolic_setup.truth)
+    cycle_files = [path for path in campaign_files() if path.stem.startswith("cycle-")]
+    assert len(cycle_files) >= 4
+    for path in cycle_files:
+        m = run_scenario(path, symbolic_setup, float_library, plant).metrics
+        assert m["fault_class"] == "cycle", path.stem
+        assert m["detection_time_s"] is not None, path.stem
+        assert m["detection_time_s"] <= MISSED_CYCLE_LIMIT, (path.stem, m)
+        assert m["travel_while_faulty_m"] <= TRAVEL_LIMIT, (path.stem, m)
+        assert m["safe_after_flag"] and not m["end_stop_contact"], path.stem
