@@ -15,7 +15,7 @@ from reports import demo as demo_module
 from reports.experiment_report import json_safe
 from sim import experiments as experiments_module
 from sim.closed_loop import run_closed_loop
-from sim.experiments import experiment_spec, loop_inputs
+from sim.experiments import VARIANTS, experiment_spec, loop_inputs
 from sim.friction_id import FrictionIdentifier
 from sim.metrics import load_stiffness, rms
 from sim.plant import build_truth_plant, equilibrium_state, load_truth_params
@@ -160,13 +160,14 @@ def test_cli_prints_the_documented_json(tmp_path, capsys, monkeypatch, params):
     args = parser.parse_args(["sim", "sinusoidal", "--json", "--controller", "symbolic",
                               "--friction", repr(viscous), repr(coulomb), "--out", str(tmp_path)])
     assert experiment_cli.run(args) == 0
-    # every variant's loop ran with the override as its friction compensation (nu, F_c0)
-    assert len(used_gains) == len(VARIANT_MODES)
+    # every variant of the default set (the paper's comparisons) ran with the override
+    # as its friction compensation (nu, F_c0)
+    assert len(used_gains) == len(VARIANTS)
     for gains in used_gains:
         np.testing.assert_array_equal(gains[3:5], [viscous, coulomb])
     data = json.loads(capsys.readouterr().out)
     assert data["experiment"] == "sinusoidal"
-    assert set(data["runs"]) == set(VARIANT_MODES)
+    assert set(data["runs"]) == set(VARIANTS)
     assert (tmp_path / "sinusoidal.png").is_file()
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["controller"] == "symbolic"
