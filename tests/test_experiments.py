@@ -15,10 +15,15 @@ import numpy as np
 import pytest
 
 from codegen.manifest import sha256_file
-from design.controller import VARIANT_MODES
 from reports.demo import REPORT_NAME, run_demo
 from reports.experiment_report import stdout_json
-from sim.experiments import LOAD_EXPERIMENTS, make_setup, run_friction_id, run_load_experiment
+from sim.experiments import (
+    LOAD_EXPERIMENTS,
+    VARIANTS,
+    make_setup,
+    run_friction_id,
+    run_load_experiment,
+)
 from sim.metrics import all_finite
 
 #: every test here reads one demo run (codegen, build, all experiments): minutes on 2 cores
@@ -78,7 +83,8 @@ def test_friction_identification_within_10_percent(demo):
 def test_no_nan_or_inf_and_u_within_bounds(demo):
     logs = [demo.identification.log]
     logs += [log for result in demo.results.values() for log in result.logs.values()]
-    assert len(logs) == 1 + len(LOAD_EXPERIMENTS) * len(VARIANT_MODES)
+    # the demo runs the default set, the paper's comparisons (sim.experiments.VARIANTS)
+    assert len(logs) == 1 + len(LOAD_EXPERIMENTS) * len(VARIANTS)
     for log in logs:
         assert all_finite(log)
         assert np.all(np.abs(log.u) <= 1.0)
@@ -140,7 +146,7 @@ def test_json_has_the_documented_schema(demo):
         assert set(data) == {"experiment", "load_peak_N", "runs"} | context
         assert data["experiment"] == name and data["machine"] == "paper-bench"
         assert data["c_sha256"] == sha256_file(demo.setup.c_dir / "manifest.json")
-        assert set(data["runs"]) == set(VARIANT_MODES)
+        assert set(data["runs"]) == set(VARIANTS)
         for run in data["runs"].values():
             assert {"rms_error_m", "max_error_m", "load_stiffness_N_per_m",
                     "velocity_est_rms_m_s", "force_est_rms_N", "saturation_fraction",
