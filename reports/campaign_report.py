@@ -143,15 +143,14 @@ def plot_variant_ratio(spec: CampaignSpec, data: dict, path: Path) -> Path | Non
     fig.subplots_adjust(hspace=0.5)
     finite = [abs(math.log10(r["ratio"])) for r in rows if r["ratio"] > 0]
     limit = max(finite) if finite else 1.0
-    image = None
     for row_axes, other in zip(axes, others, strict=True):
         for ax, value in zip(row_axes, panel_values, strict=True):
             grid = np.full((len(spec.grid[b]), len(spec.grid[a])), np.nan)
             for r in rows:
                 if r["variant"] == other and (value is None or r[names[2]] == value):
                     grid[spec.grid[b].index(r[b]), spec.grid[a].index(r[a])] = r["ratio"]
-            image = ax.imshow(np.log10(grid), origin="lower", cmap="RdBu_r", vmin=-limit,
-                              vmax=limit, aspect="auto")
+            ax.imshow(np.log10(grid), origin="lower", cmap="RdBu_r", vmin=-limit, vmax=limit,
+                      aspect="auto")
             for (i, j), ratio in np.ndenumerate(grid):
                 if math.isfinite(ratio):
                     ax.text(j, i, f"{ratio:.3g}", ha="center", va="center", fontsize=7)
@@ -166,7 +165,8 @@ def plot_variant_ratio(spec: CampaignSpec, data: dict, path: Path) -> Path | Non
                 ax.set_title(f"{names[2]} = {value:g}", fontsize=8)
     fig.suptitle(f"RMS of the row's variant / RMS {spec.variants[0]}: above 1 (red) "
                  f"{spec.variants[0]} wins, below 1 (blue) the row's variant", fontsize=9)
-    fig.colorbar(image, ax=axes.ravel().tolist(), label="log10 of the RMS ratio")
+    scale = matplotlib.cm.ScalarMappable(matplotlib.colors.Normalize(-limit, limit), "RdBu_r")
+    fig.colorbar(scale, ax=axes.ravel().tolist(), label="log10 of the RMS ratio")
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -163,3 +163,28 @@ def test_hydrosmc_sim_runs_the_variant(tmp_path, capsys):
     runs = json.loads(capsys.readouterr().out)["runs"]
     assert list(runs) == ["super-twisting"]
     assert 0.0 < runs["super-twisting"]["rms_error_m"] < 0.3e-3     # converges (0.03 mm)
+
+
+def test_the_ratio_map_pairs_the_runs_of_one_sample_and_grid_point(tmp_path):
+    """variant_ratios: median over samples of RMS(other) / RMS(first) of the same
+    sample and grid point (synthetic rows, each pair's ratio known), and the figure."""
+    from reports.campaign_report import plot_variant_ratio, variant_ratios
+    spec = parse_campaign({"experiment": "sine-squared", "runs": 3, "seed": 1,
+                           "variants": ["proposed", "super-twisting"],
+                           "grid": {"sample_time_s": [0.001, 0.002],
+                                    "position_noise_factor": [1.0, 4.0]}}, "r.toml")
+    rows = {"variant": [], "sample": [], "grid_point": [], "rms_error_m": []}
+    for point in range(4):
+        for sample in range(3):
+            # proposed 1, 2, 4 mm; the other (point + 1) x that, except one outlier pair
+            for variant, factor in (("proposed", 1.0), ("super-twisting", point + 1.0)):
+                scale = 10.0 if (variant == "super-twisting" and sample == 2) else 1.0
+                rows["variant"].append(variant)
+                rows["sample"].append(sample)
+                rows["grid_point"].append(point)
+                rows["rms_error_m"].append(1e-3 * 2 ** sample * factor * scale)
+    data = {k: np.array(v) for k, v in rows.items()}
+    ratios = variant_ratios(spec, data)
+    assert [r["ratio"] for r in ratios] == [1.0, 2.0, 3.0, 4.0]     # the median drops the outlier
+    assert all(r["pairs"] == 3 and r["variant"] == "super-twisting" for r in ratios)
+    assert plot_variant_ratio(spec, data, tmp_path / "ratio.png").is_file()
