@@ -9,13 +9,16 @@ experiment takes a fraction of a second::
 
 What is linked (``build/c_loop/c_loop-<digest>/``):
 
-* the committed controller ``generated_c/double/hydrosmc_controller_step.c``
+* the committed controller ``generated_c/<precision>/hydrosmc_controller_step.c``
   (or ``hydrosmc_controller_step_paper.c``, the paper's law; manifest checked
   first: a stale folder raises ``cbuild.binding.StaleCodeError``);
 * the truth plant's one-sample step and sensors, emitted by
   :func:`codegen.emit.generate` with the prefix :data:`TRUTH_PREFIX`;
 * ``hydrosmc_loop.c`` and ``hydrosmc_loop.h`` rendered from
-  ``sim/templates/c_loop.{c,h}.in`` (the sizes substituted from Python).
+  ``sim/templates/c_loop.{c,h}.in`` (the sizes substituted from Python), and
+  ``hydrosmc_loop_controller.c`` (``c_loop_controller.c.in``): the one call
+  of the controller, compiled in the controller's precision, so a float
+  build runs against the double plant as a single-precision PLC would.
 
 Everything is compiled by :mod:`cbuild.compiler` with its strict flags (``-O2``,
 warnings as errors); the truth plant's units add :data:`SIMULATION_FLAGS`
@@ -63,11 +66,13 @@ LOG = logging.getLogger(__name__)
 
 TEMPLATE = Path(__file__).with_name("templates") / "c_loop.c.in"
 HEADER_TEMPLATE = Path(__file__).with_name("templates") / "c_loop.h.in"
+CALL_TEMPLATE = Path(__file__).with_name("templates") / "c_loop_controller.c.in"
 BUILD_ROOT = REPO_ROOT / "build" / "c_loop"
 #: Prefix of the truth plant's generated symbols (``sim_truth_plant_step``, ...).
 TRUTH_PREFIX = "sim_"
 LOOP_SOURCE = "hydrosmc_loop.c"
 LOOP_HEADER = "hydrosmc_loop.h"
+CALL_SOURCE = "hydrosmc_loop_controller.c"
 LOOP_SYMBOL = "hydrosmc_loop_run"
 LIBRARY_NAME = "libhydrosmc_loop.so"
 CONTROLLER_FUNCTION = "controller_step"
@@ -93,13 +98,18 @@ def _max_macro(symbols: list[str], size: str) -> str:
     return expression
 
 
-def render_loop_source(controller_symbol: str, sensors_symbol: str, plant: TruthPlant) -> str:
-    """C source of the loop calling the controller, the sensors and the plant's pieces."""
-    symbols = [controller_symbol, sensors_symbol,
-               *(TRUTH_PREFIX + f.name() for f in plant.pieces.functions())]
+def render_loop_source(sensors_symbol: str, plant: TruthPlant) -> str:
+    """C source of the loop calling the controller's call, the sensors and the plant's pieces."""
+    symbols = [sensors_symbol, *(TRUTH_PREFIX + f.name() for f in plant.pieces.functions())]
     return Template(TEMPLATE.read_text(encoding="utf-8")).substitute(
-        controller=controller_symbol, sensors=sensors_symbol, prefix=TRUTH_PREFIX,
+        sensors=sensors_symbol, prefix=TRUTH_PREFIX,
         **{f"sz_{size.lower()}": _max_macro(symbols, size) for size in ("ARG", "RES", "W", "IW")})
+
+
+def render_controller_call(controller_symbol: str, precision: str) -> str:
+    """C source of ``hydrosmc_loop_controller``: the controller on the loop's double arrays."""
+    return Template(CALL_TEMPLATE.read_text(encoding="utf-8")).substitute(
+        controller=controller_symbol, precision=precision)
 
 
 def render_loop_header(plant: TruthPlant | None = None) -> str:
@@ -130,8 +140,11 @@ class CLoopBuild:
         Source folders of the controller (committed) and of the truth plant (emitted).
     loop_source : Path
         The rendered ``hydrosmc_loop.c``.
-    truth_objects, loop_object : list of Path, Path
-        Objects a C program can link together with its own controller objects.
+    truth_objects, loop_object, call_object : list of Path, Path, Path
+        Objects a C program can link together with its own controller objects
+        (``call_object``: ``hydrosmc_loop_controller``, which the loop calls).
+    precision : str
+        The controller's precision (``"double"`` or ``"float"``).
     """
 
     folder: Path
@@ -141,18 +154,21 @@ class CLoopBuild:
     loop_source: Path
     truth_objects: list
     loop_object: Path
+    call_object: Path
     controller_object: Path
+    precision: str = "double"
 
 
 def _layout(folder: Path, controller_dir: Path, truth_names: list[str],
-            function: str = CONTROLLER_FUNCTION) -> CLoopBuild:
+            function: str = CONTROLLER_FUNCTION, precision: str = "double") -> CLoopBuild:
     objects = folder / "obj"
     return CLoopBuild(
         folder=folder, library=folder / LIBRARY_NAME, controller_dir=controller_dir,
         truth_dir=folder / "truth_c", loop_source=folder / LOOP_SOURCE,
         truth_objects=[objects / (Path(n).stem + ".o") for n in truth_names],
         loop_object=objects / (Path(LOOP_SOURCE).stem + ".o"),
-        controller_object=objects / f"{CONTROLLER_PREFIX}{function}.o")
+        call_object=objects / (Path(CALL_SOURCE).stem + ".o"),
+        controller_object=objects / f"{CONTROLLER_PREFIX}{function}.o", precision=precision)
 
 
 def build_c_loop(plant: TruthPlant, controller_source: str | Path = "double",
@@ -164,8 +180,9 @@ def build_c_loop(plant: TruthPlant, controller_source: str | Path = "double",
     ----------
     plant : TruthPlant
         Its ``step`` and ``sensors`` are emitted as C.
-    controller_source : "double" or path
-        Folder of the generated controller (must be a double build).
+    controller_source : "double", "float" or path
+        Folder of the generated controller (either precision: the plant is
+        always double, the controller runs in its own).
     build_root : path, optional
         Default ``build/c_loop``.
     function : str
@@ -176,20 +193,20 @@ def build_c_loop(plant: TruthPlant, controller_source: str | Path = "double",
     controller_dir = (default_out_dir(controller_source) if controller_source in ("double", "float")
                       else Path(controller_source))
     manifest = ensure_fresh(controller_dir)
-    if manifest["precision"] != "double":
-        raise ValueError(f"the C loop runs in double; {controller_dir} is a "
-                         f"{manifest['precision']} build")
+    precision = manifest["precision"]
     controller_symbol = manifest["functions"][function]["symbol"]
     controller_files = [controller_dir / f"{controller_symbol}{suffix}" for suffix in (".c", ".h")]
     functions = [*plant.pieces.functions(), plant.sensors]
     truth_files = emit_sources(functions, "double", TRUTH_PREFIX)
-    loop_text = render_loop_source(controller_symbol, TRUTH_PREFIX + plant.sensors.name(), plant)
+    loop_text = render_loop_source(TRUTH_PREFIX + plant.sensors.name(), plant)
+    call_text = render_controller_call(controller_symbol, precision)
     header_text = render_loop_header(plant)
-    flags = unit_flags(controller_files[0], "double")
-    truth_flags = (*flags, *SIMULATION_FLAGS)
+    flags = unit_flags(controller_files[0], precision)
+    truth_flags = (*unit_flags(controller_files[0], "double"), *SIMULATION_FLAGS)
     digest = content_digest(
         [*((p.name, p.read_bytes()) for p in controller_files), *sorted(truth_files.items()),
-         (LOOP_SOURCE, loop_text.encode()), (LOOP_HEADER, header_text.encode())],
+         (LOOP_SOURCE, loop_text.encode()), (CALL_SOURCE, call_text.encode()),
+         (LOOP_HEADER, header_text.encode())],
         (*flags, "|", *truth_flags))
     root = Path(build_root) if build_root is not None else BUILD_ROOT
     truth_sources = sorted(n for n in truth_files if n.endswith(".c"))
@@ -199,14 +216,16 @@ def build_c_loop(plant: TruthPlant, controller_source: str | Path = "double",
         truth_dir = scratch / "truth_c"
         generate(functions, truth_dir, "double", TRUTH_PREFIX)
         (scratch / LOOP_SOURCE).write_text(loop_text, encoding="utf-8")
+        (scratch / CALL_SOURCE).write_text(call_text, encoding="utf-8")
         (scratch / LOOP_HEADER).write_text(header_text, encoding="utf-8")
         units = [Unit(controller_files[0], flags, (controller_dir,)),
                  *(Unit(truth_dir / name, truth_flags, (truth_dir,)) for name in truth_sources),
-                 Unit(scratch / LOOP_SOURCE, STRICT_FLAGS, (scratch, controller_dir, truth_dir))]
+                 Unit(scratch / CALL_SOURCE, flags, (scratch, controller_dir)),
+                 Unit(scratch / LOOP_SOURCE, STRICT_FLAGS, (scratch, truth_dir))]
         link_shared(compile_units(units, scratch / "obj"), scratch / LIBRARY_NAME)
 
     folder = build_once(root / f"c_loop-{digest[:16]}", populate)
-    return _layout(folder, controller_dir, truth_sources, function)
+    return _layout(folder, controller_dir, truth_sources, function, precision)
 
 
 def sensor_noise(plant: TruthPlant, samples: int, enabled: bool = True,

@@ -28,12 +28,13 @@ from sim.c_loop import (
     TRUTH_PREFIX,
     CLoop,
     build_c_loop,
+    render_controller_call,
     render_loop_header,
     render_loop_source,
     sensor_noise,
 )
 from sim.closed_loop import run_closed_loop
-from sim.controllers import SymbolicController
+from sim.controllers import CController, SymbolicController
 from sim.experiments import experiment_spec, loop_inputs, make_setup
 from sim.plant import N_TRUTH
 
@@ -86,6 +87,26 @@ def test_c_loop_equals_python_loop_with_generated_controller(setup, c_loop):
     assert_logs_equal(c_log, python_log)
     # the run really moves: the piston follows the reference by several cm
     assert np.ptp(c_log.position) > 0.04
+
+
+def test_c_loop_runs_the_float_controller_as_the_python_loop_does(setup, tmp_path_factory):
+    """The float build in the C loop (its call compiled in float, the plant in
+    double) equals the Python loop driving the same float build through
+    ctypes, bit for bit: both round the readings, reference and gains to
+    float where the controller takes them and hand its float results back
+    exactly. And it is the float build: it differs from the double loop."""
+    float_dir = generate_project("float", tmp_path_factory.mktemp("generated") / "float")
+    loop = CLoop.build(setup.plant, float_dir, build_root=tmp_path_factory.mktemp("c_loop_f"))
+    assert loop.build_info.precision == "float"
+    inputs = experiment_1(setup, SHORT_SECONDS * 5)
+    c_log = loop.run(inputs)
+    assert_logs_equal(c_log, run_closed_loop(setup.plant, CController.load(float_dir), inputs))
+    double_log = run_closed_loop(setup.plant, setup.controller, inputs)
+    assert not np.array_equal(c_log.arrays()["u"], double_log.arrays()["u"])
+    # float memory through the double loop unchanged: every state the controller
+    # wrote is a float (row 0 is the caller's initial memory, in double)
+    states = c_log.arrays()["controller_state"][1:]
+    np.testing.assert_array_equal(states.astype(np.float32).astype(float), states)
 
 
 @pytest.mark.parametrize("variant", sorted(VARIANT_MODES))
@@ -147,16 +168,22 @@ def test_simulation_flags_allow_no_reordering():
 
 
 def test_loop_source_is_plc_style_c(setup):
-    source = render_loop_source("ctl", "sensors", setup.plant)
+    source = render_loop_source("sensors", setup.plant)
+    call = render_controller_call("ctl", "float")
     # no heap, no system headers (so no stdio), no static state (reentrant)
-    for forbidden in ("malloc(", "calloc(", "free(", "#include <", "printf(", "static "):
-        assert forbidden not in source
+    for text in (source, call):
+        for forbidden in ("malloc(", "calloc(", "free(", "#include <", "printf(", "static "):
+            assert forbidden not in text
     assert [line for line in source.splitlines() if line.startswith("#include")] == [
-        '#include "hydrosmc_loop.h"', '#include "ctl.h"', '#include "sensors.h"',
+        '#include "hydrosmc_loop.h"', '#include "sensors.h"',
         # every scheme's pieces (the two-regime ones inside #if LOOP_TWO_REGIME)
         *[f'#include "{TRUTH_PREFIX}truth_{name}.h"' for name in (
             "start", "rk4_substep", "region_substep", "coarse_start", "coarse_sample")]]
-    assert "ctl(arg, res, iw, w, 0)" in source
+    # the controller is called in one unit of its own, compiled in its precision
+    assert "hydrosmc_loop_controller(meas, reference" in source and "ctl(" not in source
+    assert [line for line in call.splitlines() if line.startswith("#include")] == [
+        '#include "hydrosmc_loop.h"', '#include "ctl.h"']
+    assert "ctl(arg, res, iw, w, 0)" in call
 
 
 def test_loop_header_sizes_come_from_the_python_definitions(setup):
@@ -169,7 +196,7 @@ def test_loop_header_sizes_come_from_the_python_definitions(setup):
                          ("LOOP_N_OUT", len(OUT_COLUMNS))):
         assert f"#define {macro} {value}" in header
     assert "int hydrosmc_loop_run(" in header
-    source = render_loop_source("ctl", "sensors", setup.plant)
+    source = render_loop_source("sensors", setup.plant)
     assert "#define LOOP_N_" not in source and "int hydrosmc_loop_run(long samples" in source
 
 

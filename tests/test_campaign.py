@@ -198,3 +198,38 @@ def test_every_campaign_file_of_the_docs_parses():
     assert minimal.success == {"rms_error_m": 0.003, "saturation_fraction": 0.10}
     paper = load_campaign(folder / "paper_spread.toml")
     assert paper.runs >= 1000            # the acceptance campaign: 1000 plants
+
+
+def test_a_float_variant_runs_the_float_build_paired_with_the_double_one(tmp_path):
+    """``"proposed@float"``: the same plants and noise as ``"proposed"`` (paired),
+    on the float build's own library; the float row equals that library's loop
+    run directly, and it is not the double row."""
+    from dataclasses import replace
+
+    from sim.experiments import loop_inputs
+    from sim.metrics import run_metrics
+
+    spec = parse_campaign({"experiment": "sine-squared", "runs": 2, "seed": 3, "batch": 4,
+                           "variants": ["proposed", "proposed@float"],
+                           "vary": {"friction_factor": [0.8, 1.2]},
+                           "success": {"rms_error_m": 0.003}}, "float.toml")
+    table = _table(run_campaign(spec, tmp_path, workers=1).store)
+    assert table["variant"] == ["proposed", "proposed@float"] * 2 and set(table["error"]) == {""}
+    assert table["friction_factor"][0] == table["friction_factor"][1]        # paired
+    assert table["rms_error_m"][0] != table["rms_error_m"][1]
+    ctx = context(Job(spec))
+    float_loop = ctx.loop("controller_step", precision="float")
+    assert float_loop.build_info.precision == "float"
+    values, rng = sample_parameters(spec, 0, 0)
+    truth = ctx.setup.truth.with_overrides(friction_factor=values["friction_factor"])
+    inputs = loop_inputs(ctx.setup, ctx.experiment, ctx.setup.gains, (1.0, 1.0, 0.0))
+    noise = rng.standard_normal((len(inputs.time), 3)) * np.array(
+        [truth.position_noise_volt, truth.pressure_noise_volt, truth.pressure_noise_volt])
+    log = float_loop.run(replace(inputs, truth=float_loop.check_structure(truth), noise=noise))
+    metrics = run_metrics(log, ctx.experiment.evaluation_start, ctx.setup.params.stroke)
+    assert table["rms_error_m"][1] == metrics["rms_error_m"]
+
+
+def test_an_unknown_precision_is_one_line():
+    with pytest.raises(CampaignError, match=r"^f.toml: variants: unknown precision 'half'"):
+        parse_campaign({**CAMPAIGN, "variants": ["proposed@half"]}, "f.toml")

@@ -70,7 +70,7 @@ def build_harness(controller_dir: Path, precision: str, build_root: Path,
     header = ((loop.folder / LOOP_HEADER).read_text(encoding="utf-8") if loop
               else render_loop_header())
     harness_flags = (*STRICT_FLAGS, *(("-DHARNESS_WITH_LOOP",) if loop else ()))
-    extra = [*loop.truth_objects, loop.loop_object] if loop else []
+    extra = [*loop.truth_objects, loop.call_object, loop.loop_object] if loop else []
     digest = content_digest(
         [*((u.source.name, u.source.read_bytes()) for u in units),
          (HARNESS_SOURCE.name, HARNESS_SOURCE.read_bytes()), (LOOP_HEADER, header.encode()),

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cbuild.binding import StaleCodeError
 from design.controller import VARIANT_MODES, law_gains, variant_law
 from design.hosm_observer import OBSERVER_ORDER
 
@@ -32,7 +33,7 @@ from ..experiments import loop_inputs, resolve_spec
 from ..metrics import all_finite, run_metrics
 from ..plant import TruthParams, build_truth_plant
 from ..setup import Setup, make_setup
-from .spec import BOUNDED_METRICS, PARAMETERS, CampaignError, CampaignSpec
+from .spec import BOUNDED_METRICS, PARAMETERS, CampaignError, CampaignSpec, split_variant
 
 LOG = logging.getLogger(__name__)
 
@@ -59,21 +60,30 @@ class Context:
     experiment: ExperimentSpec
     loops: dict = field(default_factory=dict)
 
-    def loop(self, law: str, truth: TruthParams | None = None) -> CLoop:
-        """The C loop of ``law`` for ``truth``'s structure (default the setup's).
+    def loop(self, law: str, truth: TruthParams | None = None,
+             precision: str = "double") -> CLoop:
+        """The C loop of ``law`` in ``precision`` for ``truth``'s structure (default the setup's).
 
-        A load cylinder of another time constant is another structure: its own
-        library, built once per process (sim.c_loop.CLoop.check_structure).
+        A load cylinder of another time constant is another structure, and the
+        float build of the controller another library: each is built once per
+        process (sim.c_loop.CLoop.check_structure).
         """
         lag = self.setup.truth.load_time_constant if truth is None else truth.load_time_constant
-        key = (law, lag)
+        key = (law, lag, precision)
         if key not in self.loops:
-            if lag == self.setup.truth.load_time_constant:
+            if lag == self.setup.truth.load_time_constant and precision == "double":
                 self.loops[key] = self.setup._loop(law)
             else:
                 plant = build_truth_plant(self.setup.truth.with_overrides(load_time_constant=lag))
-                self.loops[key] = CLoop.build(plant, self.setup.c_source, function=law)
+                self.loops[key] = CLoop.build(plant, self.c_source(precision), function=law)
         return self.loops[key]
+
+    def c_source(self, precision: str):
+        """The generated C of ``precision``: the setup's, or its float twin."""
+        if precision == "double":
+            return self.setup.c_source
+        folder = self.setup.machine_folder
+        return folder.generated_c(precision) if folder is not None else precision
 
 
 def context(job: Job) -> Context:
@@ -91,8 +101,12 @@ def context(job: Job) -> Context:
         except KeyError as exc:
             raise CampaignError(f"{job.spec.source}: experiment: {exc.args[0]}") from None
         ctx = Context(setup, experiment)
-        for variant in job.spec.variants:
-            ctx.loop(variant_law(variant))
+        for name in job.spec.variants:
+            variant, precision = split_variant(name)
+            try:
+                ctx.loop(variant_law(variant), precision=precision)
+            except StaleCodeError as exc:
+                raise CampaignError(f"{job.spec.source}: variants: {name!r}: {exc}") from None
         _CONTEXTS[key] = ctx
     return _CONTEXTS[key]
 
@@ -147,6 +161,7 @@ def _truth(setup: Setup, values: dict):
 
 
 def _gains_and_modes(setup: Setup, variant: str, values: dict):
+    variant = split_variant(variant)[0]
     law = variant_law(variant)
     gains = np.array(law_gains(setup.params, law), dtype=float)
     # friction compensation at the parameter file's identified values, as the bench runs
@@ -180,7 +195,7 @@ def run_one(job: Job, run: int) -> dict:
     try:
         truth = _truth(setup, values)
         law, gains, modes = _gains_and_modes(setup, variant, values)
-        loop = ctx.loop(law, truth)
+        loop = ctx.loop(law, truth, split_variant(variant)[1])
         truth = loop.check_structure(truth)
         substeps = int(truth.substeps or 0)
         inputs = loop_inputs(setup, experiment, gains, modes)

@@ -16,6 +16,8 @@ Extensions (all optional):
 
 * ``variants = ["proposed", "paper", ...]`` (default ``["proposed"]``): every
   sample runs in every variant (paired: the same plant, the same noise).
+  ``"proposed@float"`` runs the variant with the float build of the C
+  (a single-precision PLC against the double plant); plain names are double.
 * ``[grid]``: ``name = [v1, v2, ...]``, every combination crossed with the
   samples (a grid campaign: ``runs = 1`` and a ``[grid]`` only).
 * ``[fixed]``: ``name = value`` applied to every run.
@@ -71,6 +73,16 @@ FLAG_METRICS = {"end_stop_contact": False, "finite": True}
 DEFAULT_BATCH = 20
 TOP_KEYS = {"experiment", "runs", "seed", "variants", "batch", "vary", "grid", "fixed",
             "success", "title"}
+
+
+#: Precisions a variant name may carry after ``@`` (``"proposed@float"``).
+PRECISIONS = ("double", "float")
+
+
+def split_variant(name: str) -> tuple[str, str]:
+    """``("proposed", "float")`` of ``"proposed@float"``; a plain name is double."""
+    variant, _, precision = name.partition("@")
+    return variant, precision or "double"
 
 
 class CampaignError(ValueError):
@@ -184,10 +196,14 @@ def parse_campaign(data: dict, source: str = "<memory>") -> CampaignSpec:
     if (not isinstance(variants, list) or not variants
             or not all(isinstance(v, str) for v in variants)):
         raise CampaignError(f"{_where(source, 'variants')}: must be a list of variant names")
-    for variant in variants:
+    for name in variants:
+        variant, precision = split_variant(name)
         if variant not in VARIANT_MODES:
             raise CampaignError(f"{_where(source, 'variants')}: unknown variant {variant!r}; "
                                 f"choose from {', '.join(VARIANT_MODES)}")
+        if precision not in PRECISIONS:
+            raise CampaignError(f"{_where(source, 'variants')}: unknown precision "
+                                f"{precision!r} in {name!r}; choose from {', '.join(PRECISIONS)}")
     if len(set(variants)) != len(variants):
         raise CampaignError(f"{_where(source, 'variants')}: a variant is listed twice")
     tables = {}
