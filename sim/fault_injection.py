@@ -11,7 +11,9 @@ plant sample k (time ``t_k``):
   element that sticks while its electronics still add noise: the
   noisy-frozen sensor); ``offset``, ``drift``, ``noise``, ``jump``,
   ``square`` add to it; ``freeze`` holds the whole reading (the ADC value)
-  bit for bit;
+  bit for bit; a non-finite ``constant`` (``nan``, ``inf``) replaces the
+  reading *after* the ADC: no transducer outputs NaN, a fieldbus or a
+  failed conversion delivers it;
 * ``spool``: the valve amplifier's output (what the spool follows) instead of
   the command, ``constant``/``stuck`` a fixed opening (``stuck = "hold"``:
   the spool jams where it is, :func:`sim.plant.build_actuated_step`'s
@@ -102,19 +104,24 @@ class Injector:
                 if fault.kind == "constant":
                     if fault.value == "hold":
                         values[channel] = self.held.setdefault(index, values[channel])
-                    else:
+                    elif math.isfinite(self.values[index]):
                         values[channel] = self.values[index]
+                    # non-finite: the ADC converts the true value, readings() replaces it
                 elif fault.kind != "freeze":
                     values[channel] += self._additive(index, k)
         return values
 
     def readings(self, k: int, readings: np.ndarray) -> np.ndarray:
-        """The ADC readings at sample k after ``freeze`` faults (held bit for bit)."""
+        """The ADC readings at sample k after ``freeze`` faults (held bit for bit)
+        and non-finite ``constant`` ones (what the fieldbus delivers)."""
         readings = np.array(readings, dtype=float)
         for target, channel in SENSOR_CHANNEL.items():
             for index, fault in self.active(target, k):
                 if fault.kind == "freeze":
                     readings[channel] = self.held.setdefault(index, readings[channel])
+                elif (fault.kind == "constant" and fault.value != "hold"
+                      and not math.isfinite(self.values[index])):
+                    readings[channel] = self.values[index]
         return readings
 
     # ---------------------------------------------------------------- valve

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from cbuild.binding import load_library
-from codegen.safety import RECOVERY_SAMPLES
+from codegen.safety import RECOVERY_SAMPLES, STATUS_BITS
 from design.controller import VARIANT_MODES
 from hydrosmc.cli import main as hydrosmc
 from reports.fault_report import (
@@ -213,3 +213,31 @@ def test_the_float_build_catches_missed_cycles_in_closed_loop(symbolic_setup):
         assert m["detection_time_s"] <= MISSED_CYCLE_LIMIT, (path.stem, m)
         assert m["travel_while_faulty_m"] <= TRAVEL_LIMIT, (path.stem, m)
         assert m["safe_after_flag"] and not m["end_stop_contact"], path.stem
+
+
+def test_a_dropout_is_flagged_at_once_and_recovers_by_the_rule(symbolic_setup, library):
+    """All readings NaN for 50 ms in closed loop (``x_p-dropout``, what a
+    fieldbus delivers): flagged in its first sample (SENSOR_NOT_FINITE) with
+    u = 0 and enable = 0 throughout; then exactly RECOVERY_SAMPLES valid
+    samples of u = 0 with enable = 1 (RECOVERING). By then the reference has
+    moved on by more than the jump bound, so REFERENCE holds the piston
+    (u = 0, enable = 1) rather than let it catch up in a jump: it stays within
+    1 mm to the end of the run (measured 0.53 mm: the piston moving at 0.1 m/s
+    stops, then the hydraulic lock yields to experiment 1's changing load)."""
+    run = run_scenario(CAMPAIGN_DIR / "x_p-dropout.toml", symbolic_setup, library)
+    log = run.log
+    bit = {name: 1 << STATUS_BITS[name][0] for name in
+           ("SENSOR_NOT_FINITE", "RECOVERING", "REFERENCE")}
+    k0 = int(np.argmax(log.time >= 2.0 - 1e-12))
+    k1 = int(np.argmax(log.time >= 2.05 - 1e-12))
+    assert run.metrics["detection_time_s"] == 0.0
+    assert np.all(log.status[k0:k1] & bit["SENSOR_NOT_FINITE"])
+    assert np.all(log.u[k0:k1] == 0.0) and np.all(log.enable[k0:k1] == 0)
+    hold = slice(k1, k1 + RECOVERY_SAMPLES)
+    assert np.all(log.status[hold] & bit["RECOVERING"]) and np.all(log.enable[hold] == 1)
+    assert not np.any(log.status[hold] & bit["SENSOR_NOT_FINITE"])
+    after = slice(k1 + RECOVERY_SAMPLES, None)
+    assert not np.any(log.status[after] & bit["RECOVERING"])      # the hold ended at 20
+    assert np.all(log.status[after] & bit["REFERENCE"]) and np.all(log.u[k0:] == 0.0)
+    assert np.all(log.enable[after] == 1)
+    assert np.abs(log.position[k0:] - log.position[k0]).max() < 1e-3
