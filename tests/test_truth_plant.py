@@ -19,12 +19,12 @@ import pytest
 
 from design.controller import default_gains
 from design.parameters import BAR, DEFAULT_PARAMS_FILE, ParameterError, param_names
+from reports.break_away_study import replay
 from sim.closed_loop import run_closed_loop
 from sim.controllers import SymbolicController
 from sim.experiments import Setup, experiment_spec, loop_inputs
 from sim.plant import (
     DEFAULT_TRUTH_FILE,
-    N_TRUTH,
     build_truth_plant,
     cvodes_step_function,
     equilibrium_state,
@@ -55,16 +55,6 @@ def plant(truth):
     return build_truth_plant(truth)
 
 
-def _replay(step, x0, u, f_ref) -> np.ndarray:
-    """States (N, 7) at the samples when ``step`` is fed the recorded inputs."""
-    states = np.empty((len(u), N_TRUTH))
-    x = np.asarray(x0, dtype=float)
-    for k in range(len(u)):
-        states[k] = x
-        x = np.asarray(step(x, u[k], f_ref[k])).ravel()
-    return states
-
-
 @pytest.fixture(scope="module", params=[1.0, 2.0], ids=["friction x1", "friction x2"])
 def experiment1_replays(request, design, truth):
     """Experiment 1 closed loop once, then its inputs replayed with h, h/2 and CVODES.
@@ -82,9 +72,9 @@ def experiment1_replays(request, design, truth):
     u, f_ref, x0 = log.u_applied, log.load_reference, inputs.x0
     half = build_truth_plant(plant.truth.with_overrides(substeps=2 * plant.truth.substeps))
     return {
-        "h": _replay(plant.step, x0, u, f_ref),
-        "h/2": _replay(half.step, x0, u, f_ref),
-        "cvodes": _replay(cvodes_step_function(plant), x0, u, f_ref),
+        "h": replay(plant.step, x0, u, f_ref),
+        "h/2": replay(half.step, x0, u, f_ref),
+        "cvodes": replay(cvodes_step_function(plant), x0, u, f_ref),
         "log": log,
         "truth": plant.truth,
     }
@@ -476,7 +466,7 @@ def test_cavitation_and_relief_keep_pressures_physical(params, truth, plant):
     n = 400
     u, f_ref = np.zeros(n), np.full(n, -1000.0)
     for step in (plant.step, cvodes_step_function(plant)):
-        states = _replay(step, x0, u, f_ref)
+        states = replay(step, x0, u, f_ref)
         p_a, p_b = states[:, 2], states[:, 3]
         assert p_a.min() < 0.1 * BAR             # A really cavitates
         # CVODES tolerance 1e-10 relative on ~1e6 Pa: a few mPa below zero at most
@@ -499,7 +489,7 @@ def test_cavitation_and_relief_keep_pressures_physical(params, truth, plant):
 def test_end_stops_hold_the_piston(params, truth, plant, command, stop):
     x0 = equilibrium_state(truth, 0.3 if stop == "stroke" else 0.15)
     n = 3000
-    states = _replay(plant.step, x0, np.full(n, command), np.zeros(n))
+    states = replay(plant.step, x0, np.full(n, command), np.zeros(n))
     x_p = states[:, 0]
     # impact at ~0.3 m/s on 1e7 N/m: sqrt(m v^2 / k) ~ 0.07 mm, plus the static
     # push A_k p_s / k ~ 0.12 mm: 0.5 mm bounds every penetration
@@ -595,7 +585,7 @@ def test_two_regime_step_agrees_with_cvodes_on_experiment_1(params, truth, exper
         pytest.skip("two-regime holds the 1e-8 m bound at the file's friction only")
     log, cvodes = experiment1_replays["log"], experiment1_replays["cvodes"]
     plant = build_truth_plant(experiment1_replays["truth"].with_overrides(scheme="two-regime"))
-    states = _replay(plant.step, log.x_truth[0], log.u_applied, log.load_reference)
+    states = replay(plant.step, log.x_truth[0], log.u_applied, log.load_reference)
     assert np.abs(states[:, 0] - cvodes[:, 0]).max() < POSITION_BOUND
     assert np.abs(states[:, 2:4] - cvodes[:, 2:4]).max() < 0.1 * _pressure_noise_pa(params,
                                                                                      truth)
