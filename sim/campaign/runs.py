@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cbuild.binding import StaleCodeError
 from design.controller import VARIANT_MODES, law_gains, variant_law
 from design.hosm_observer import OBSERVER_ORDER
 
@@ -33,7 +34,7 @@ from ..metrics import all_finite, run_metrics
 from ..plant import TruthParams, build_truth_plant
 from ..setup import Setup, make_setup
 from .sample_time import setup_for_sample_time
-from .spec import BOUNDED_METRICS, PARAMETERS, CampaignError, CampaignSpec
+from .spec import BOUNDED_METRICS, PARAMETERS, CampaignError, CampaignSpec, split_variant
 
 LOG = logging.getLogger(__name__)
 
@@ -72,23 +73,35 @@ class Context:
         return self.setups[tau]
 
     def loop(self, law: str, truth: TruthParams | None = None,
-             setup: Setup | None = None) -> CLoop:
-        """The C loop of ``law`` for ``truth``'s structure (default the setup's).
+             precision: str = "double", setup: Setup | None = None) -> CLoop:
+        """The C loop of ``law`` in ``precision`` for ``truth``'s structure (default the setup's).
 
-        A load cylinder of another time constant is another structure: its own
-        library, built once per process (sim.c_loop.CLoop.check_structure). So
-        is another sample time (``setup``, from :meth:`setup_for`).
+        A load cylinder of another time constant is another structure, and the
+        float build of the controller another library: each is built once per
+        process (sim.c_loop.CLoop.check_structure). So is another sample time
+        (``setup``, from :meth:`setup_for`; its C is generated in double only).
         """
         setup = self.setup if setup is None else setup
         lag = setup.truth.load_time_constant if truth is None else truth.load_time_constant
-        key = (law, lag, setup.params.sample_time)
+        key = (law, lag, precision, setup.params.sample_time)
         if key not in self.loops:
-            if lag == setup.truth.load_time_constant:
+            if lag == setup.truth.load_time_constant and precision == "double":
                 self.loops[key] = setup._loop(law)
             else:
+                if setup is not self.setup and precision != "double":
+                    raise ValueError(f"the {precision} build runs at the campaign's own sample "
+                                     f"time only, not at {setup.params.sample_time!r} s")
                 plant = build_truth_plant(setup.truth.with_overrides(load_time_constant=lag))
-                self.loops[key] = CLoop.build(plant, setup.c_source, function=law)
+                source = self.c_source(precision) if setup is self.setup else setup.c_source
+                self.loops[key] = CLoop.build(plant, source, function=law)
         return self.loops[key]
+
+    def c_source(self, precision: str):
+        """The generated C of ``precision``: the setup's, or its float twin."""
+        if precision == "double":
+            return self.setup.c_source
+        folder = self.setup.machine_folder
+        return folder.generated_c(precision) if folder is not None else precision
 
 
 def context(job: Job) -> Context:
@@ -116,8 +129,13 @@ def context(job: Job) -> Context:
         except ValueError as exc:      # ParameterError, InconsistentParameters
             raise CampaignError(f"{job.spec.source}: sample_time_s = {tau!r}: "
                                 f"{' '.join(str(exc).split())}") from None
-        for variant in job.spec.variants:
-            ctx.loop(variant_law(variant), setup=tau_setup)
+        for name in job.spec.variants:
+            variant, precision = split_variant(name)
+            try:
+                ctx.loop(variant_law(variant), precision=precision, setup=tau_setup)
+            except (StaleCodeError, ValueError) as exc:
+                raise CampaignError(f"{job.spec.source}: variants: {name!r}: "
+                                    f"{' '.join(str(exc).split())}") from None
     return ctx
 
 
@@ -171,6 +189,7 @@ def _truth(setup: Setup, values: dict):
 
 
 def _gains_and_modes(setup: Setup, variant: str, values: dict):
+    variant = split_variant(variant)[0]
     law = variant_law(variant)
     gains = np.array(law_gains(setup.params, law), dtype=float)
     # friction compensation at the parameter file's identified values, as the bench runs
@@ -205,7 +224,7 @@ def run_one(job: Job, run: int) -> dict:
     try:
         truth = _truth(setup, values)
         law, gains, modes = _gains_and_modes(setup, variant, values)
-        loop = ctx.loop(law, truth, setup)
+        loop = ctx.loop(law, truth, split_variant(variant)[1], setup)
         truth = loop.check_structure(truth)
         substeps = int(truth.substeps or 0)
         inputs = loop_inputs(setup, experiment, gains, modes)
