@@ -112,7 +112,10 @@ def render_loop_header(plant: TruthPlant | None = None) -> str:
         n_truth=N_TRUTH, n_meas=N_MEAS, n_ref=N_REF, n_state=N_STATE, n_gains=N_GAINS,
         n_modes=N_MODES, n_out=len(OUT_COLUMNS), out_columns=", ".join(OUT_COLUMNS),
         n_theta=plant.pieces.theta_size if plant is not None else 0,
-        two_regime=int(plant is not None and plant.pieces.scheme == "two-regime"),
+        two_regime=int(plant is not None and plant.pieces.coarse_sample is not None),
+        stick=int(plant is not None and plant.pieces.stick_index is not None),
+        stick_index=(plant.pieces.stick_index if plant is not None
+                     and plant.pieces.stick_index is not None else 0),
         sample_time=repr(float(plant.truth.sample_time)) if plant is not None else "0.0")
 
 

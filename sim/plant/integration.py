@@ -48,6 +48,7 @@ from design.discretization import rk4_step
 from .equations import N_TRUTH, amplified_rhs_expr, valve_amplifier
 from .parameters import INTEGRATION_SCHEMES, TruthParams
 from .runtime import Registry, parametric_truth
+from .stiffness import stick_rate_of, stick_substeps_for
 
 SCHEMES = INTEGRATION_SCHEMES
 
@@ -65,10 +66,18 @@ COARSE_STEPS = 3
 #: (15/8 v_eps each) at every stage: at 1.0 one noise seed of experiment 1 was
 #: 7.5e-9 m off CVODES, at 1.25 at most 3.7e-9 m (the integration study of docs/simulator.md).
 COARSE_VELOCITY_BANDS = 1.25
+#: stick-slide takes them from 2 bands: at 1.25 experiment 1 with twice the friction
+#: was 1.3e-8 m and 37 Pa off CVODES (two-regime the same), at 2 6.3e-9 m and 12.8 Pa.
+STICK_SLIDE_COARSE_BANDS = 2.0
 #: ... and the pressures this many flow-smoothing pressures below supply: the
 #: orifice's linear range near dp = 0 is stiff (E' c_v / (V sqrt(dp_s)), up to
 #: 8.8e3 1/s at full opening), where a 333 us explicit step is not accurate.
 COARSE_SUPPLY_MARGIN = 10.0
+#: stick-slide: the stick steps are taken only while |v| stays below this share of
+#: the stick band (15/8 v_eps) at every stage, away from the band's edge where the
+#: friction's slope falls from F_s/v_eps to 0 (break-away): measured on
+#: experiment 1, 68 % of its samples (docs/simulator.md, "Integration").
+STICK_VELOCITY_FRACTION = 0.5
 #: Times (in coarse steps h) at which the exact spool and load are needed: the
 #: stage nodes and the step's end, and the half steps of the start check.
 _SPOOL_TIMES = tuple(sorted({c for c in COARSE_C if c > 0}
@@ -118,8 +127,13 @@ class StepPieces:
     rk4_substep : casadi.Function
         ``truth_rk4_substep(x, u_valve, F_load_ref, theta, h) -> x_next``.
     region_substep, coarse_start, coarse_sample : casadi.Function or None
-        two-regime only: ``(x, u_valve, F_load_ref, theta, h) -> (x_next, ok)``,
+        two-regime and stick-slide: ``(x, u_valve, F_load_ref, theta, h) -> (x_next, ok)``,
         ``(x, u_valve, F_load_ref, theta) -> ok`` and ``-> (x_next, ok)``.
+    stick_substep : casadi.Function or None
+        stick-slide only: ``(x, u_valve, F_load_ref, theta, h) -> (x_next, ok)``, the
+        region's RK4 substep, ok while every stage is in the working region below
+        the coarse set's top pressure and sticks (|v| below
+        :data:`STICK_VELOCITY_FRACTION` of the band).
     """
 
     scheme: str
@@ -129,6 +143,9 @@ class StepPieces:
     region_substep: ca.Function | None = None
     coarse_start: ca.Function | None = None
     coarse_sample: ca.Function | None = None
+    stick_substep: ca.Function | None = None
+    #: stick-slide: the entry of theta holding the stick steps per sample
+    stick_index: int | None = None
 
     @property
     def theta_size(self) -> int:
@@ -142,7 +159,14 @@ class StepPieces:
     def functions(self) -> list[ca.Function]:
         """Every piece, in the order the C loop declares them."""
         return [f for f in (self.start, self.rk4_substep, self.region_substep,
-                            self.coarse_start, self.coarse_sample) if f is not None]
+                            self.coarse_start, self.coarse_sample, self.stick_substep)
+                if f is not None]
+
+    def stick_substeps(self, truth: TruthParams) -> int:
+        """stick-slide: RK4 steps per sample while the piston sticks (from theta)."""
+        if self.stick_index is None:
+            raise ValueError(f"the {self.scheme} scheme has no stick steps")
+        return int(self.theta(truth)[self.stick_index])
 
 
 class _Envelope:
@@ -194,9 +218,9 @@ def _spool_and_load(transition, x, u_valve, f_ref, time_index: int):
     return spool, spool_rate, load
 
 
-def _coarse_limits(truth: TruthParams):
+def _coarse_limits(truth: TruthParams, bands: float = COARSE_VELOCITY_BANDS):
     """(top pressure, least |v|) of the coarse set, from a (parametric) truth."""
-    band = 15.0 / 8.0 * truth.smoothing_velocity * COARSE_VELOCITY_BANDS
+    band = 15.0 / 8.0 * truth.smoothing_velocity * bands
     top = ca.fmin(truth.relief_cracking_pressure,
                   truth.plant.supply_pressure
                   - COARSE_SUPPLY_MARGIN * truth.flow_smoothing_pressure)
@@ -248,7 +272,8 @@ def build_pieces(truth: TruthParams, scheme: str) -> StepPieces:
     x_fine = clamp_state(truth, x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), f_ref)
     fine_ok = envelope.inside(sym)
 
-    top, band = _coarse_limits(sym)
+    top, band = _coarse_limits(sym, STICK_SLIDE_COARSE_BANDS if scheme == "stick-slide"
+                               else COARSE_VELOCITY_BANDS)
     transition = _spool_transition(registry, truth)
     # start: in the coarse set, and the spool (exact, known for the whole sample) on
     # one side of 0 inside its limit at the coarse steps' ends and midpoints
@@ -259,7 +284,23 @@ def build_pieces(truth: TruthParams, scheme: str) -> StepPieces:
     start_ok = ca.logic_and(spool.inside(sym, max_pressure=top), ca.fabs(x[1]) > band)
     x_coarse, coarse_ok = _coarse_sample(sym, region, transition, x, u_valve, f_ref, top,
                                          band)
+    stick: dict[str, Any] = {}
+    if scheme == "stick-slide":
+        # the same substep with its velocity checked: below a share of the stick band
+        # at the start, every stage and the end (and below the coarse top pressure)
+        slow = 15.0 / 8.0 * sym.smoothing_velocity * STICK_VELOCITY_FRACTION
+        fastest = ca.fabs(x[1])
+        for y in (y2, y3, y4, x_fine):
+            fastest = ca.fmax(fastest, ca.fabs(y[1]))
+        envelope.add(x_fine)
+        stick_ok = ca.logic_and(envelope.inside(sym, max_pressure=top), fastest < slow)
+        stick["stick_index"] = registry.size
+        registry.add("stick_substeps", _stick_substeps_entry(truth))
     theta = registry.theta()
+    if stick:
+        stick["stick_substep"] = ca.Function(
+            "truth_stick_substep", [x, u_valve, f_ref, theta, h], [x_fine, stick_ok], names_in,
+            ["x_next", "ok"])
     return StepPieces(
         scheme, registry, start,
         ca.Function("truth_rk4_substep", [x, u_valve, f_ref, theta, h], [rk4_next],
@@ -269,7 +310,23 @@ def build_pieces(truth: TruthParams, scheme: str) -> StepPieces:
         ca.Function("truth_coarse_start", [x, u_valve, f_ref, theta], [start_ok],
                     names_in[:4], ["ok"]),
         ca.Function("truth_coarse_sample", [x, u_valve, f_ref, theta], [x_coarse, coarse_ok],
-                    names_in[:4], ["x_next", "ok"]))
+                    names_in[:4], ["x_next", "ok"]), **stick)
+
+
+def _stick_substeps_entry(truth: TruthParams):
+    """theta's entry of the stick steps per sample: a function of the run-time leaves.
+
+    :func:`sim.plant.stiffness.stick_substeps` of the friction's stick rate, so a
+    campaign's plant with more friction takes more stick steps in the same build.
+    """
+    sample_time = truth.sample_time
+
+    def compute(env) -> float:
+        rate = stick_rate_of(env["plant.friction_viscous"], env["plant.friction_coulomb"],
+                             env["truth.static_to_coulomb_ratio"],
+                             env["truth.smoothing_velocity"], env["plant.moving_mass"])
+        return float(stick_substeps_for(sample_time, rate))
+    return compute
 
 
 def _coarse_sample(sym, rhs, transition, x0, u_valve, f_ref, top, band):
@@ -348,6 +405,8 @@ def sample_function(pieces: StepPieces, truth: TruthParams) -> ca.Function:
     x_fine, ok_fine = fine_fn(X, U, F)
     rk4_region = ca.Function("truth_region_or_full", [X, U, F],
                              [accept_fine(ok_fine, X, U, F, x_fine)])
+    if pieces.scheme == "stick-slide":
+        rk4_region = _stick_or(pieces, truth, theta, rk4_region, keep)
     x_coarse, ok_coarse = coarse_fn(X, U, F)
     fall_back = ca.Function("fall_back", [X, U, F, XN], [rk4_region(X, U, F)])
     accept_coarse = ca.Function.conditional("accept_coarse", [fall_back], keep)
@@ -357,6 +416,29 @@ def sample_function(pieces: StepPieces, truth: TruthParams) -> ca.Function:
     return ca.Function("truth_plant_step", [X, U, F], [choose(starts_fn(X, U, F), X, U, F)],
                        *names)
 
+
+
+def _stick_or(pieces: StepPieces, truth: TruthParams, theta, otherwise: ca.Function,
+              keep: ca.Function) -> ca.Function:
+    """``(x, u, F_load_ref) -> x_next``: the stick steps if every one stays stuck, else
+    ``otherwise`` (the C loop's order: after the coarse attempt, before the region RK4)."""
+    if pieces.stick_substep is None:
+        raise ValueError(f"the {pieces.scheme} pieces lack the stick substep")
+    X, U, F = ca.MX.sym("x_truth", N_TRUTH), ca.MX.sym("u"), ca.MX.sym("F_load_ref")
+    XN = ca.MX.sym("x_candidate", N_TRUTH)
+    count = pieces.stick_substeps(truth)
+    h = ca.MX(truth.sample_time / count)      # as the C: duration / (double) stick
+    state, u_valve = pieces.start(X, U, F)
+    ok = ca.MX(1)
+    for _ in range(count):
+        state, step_ok = pieces.stick_substep(state, u_valve, F, theta, h)
+        ok = ca.logic_and(ok, step_ok)
+    stick_fn = ca.Function("truth_stick", [X, U, F], [state, ok])
+    other = ca.Function("not_stuck", [X, U, F, XN], [otherwise(X, U, F)])
+    accept = ca.Function.conditional("accept_stick", [other], keep)
+    x_stick, ok_stick = stick_fn(X, U, F)
+    return ca.Function("truth_stick_or_region", [X, U, F],
+                       [accept(ok_stick, X, U, F, x_stick)])
 
 
 def composed_step(pieces: StepPieces, truth: TruthParams) -> ca.Function:

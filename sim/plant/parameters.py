@@ -33,9 +33,10 @@ DEFAULT_TRUTH_FILE = Path(__file__).with_name("truth_plant.toml")
 #: and ``tau / substeps`` is computed in double). The plant's stiffness sets
 #: the real bounds of the substeps (:func:`sim.plant.stiffness.check_substeps`).
 MAX_COUNT = 2 ** 53
-#: How the step integrates a sample (sim/plant/integration.py): classic RK4, or a
-#: 6th-order method outside the friction's stick band with RK4 inside it.
-INTEGRATION_SCHEMES = ("rk4", "two-regime")
+#: How the step integrates a sample (sim/plant/integration.py): classic RK4; a
+#: 6th-order method outside the friction's stick band with RK4 inside it; or that
+#: with fewer RK4 steps while the piston sticks (the stick mode's stability limit).
+INTEGRATION_SCHEMES = ("rk4", "two-regime", "stick-slide")
 #: The scheme every plant uses unless told otherwise (``with_overrides(scheme=...)``).
 DEFAULT_SCHEME = "rk4"
 

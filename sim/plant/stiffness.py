@@ -70,6 +70,22 @@ RK4_ERROR_CONSTANT = 120.0
 #: 20.3 Pa) and below 1.2 with twice it (24 substeps: 6.3e-9 m, 17.6 Pa); RK4's
 #: error falls with (h |lambda|)^4 (docs/simulator.md, "Integration").
 ACCURATE_STEP_EIGENVALUE = 1.2
+#: h * stick rate (:func:`stick_rate`) the plant chooses as well: the RK4 error
+#: where the piston breaks away from the stick band falls with (h * rate)^4, and
+#: the stop corner's |lambda| (the rule above) grows less than the friction, so with
+#: more friction it under-resolves the band. Measured on experiment 1 against
+#: CVODES (tests/test_truth_plant.py): h * rate = 0.70 (friction x1, 15 substeps)
+#: 9.4 Pa, 0.88 (x2, 24) 22.4 Pa, 0.81 (x2, 26) 15.5 Pa; 0.8 keeps 20 Pa with margin
+#: and leaves the shipped plant at 15 substeps (docs/simulator.md, "Integration").
+STICK_ACCURATE_STEP_EIGENVALUE = 0.8
+#: stick-slide's stick steps: h * stick rate at most this (RK4's stability with the
+#: margin of :data:`MAX_STEP_EIGENVALUE`; the stuck piston's velocity is slaved to
+#: the forces, so this mode barely moves and only needs to be damped).
+STICK_STEP_EIGENVALUE = 2.0
+#: ... and at least this many (h = 167 us), for what the stick rate does not see:
+#: without friction experiment 1 was 2.6e-8 m and 68 Pa off CVODES at 4, 4.8e-9 m
+#: and 12.9 Pa at 6 (tests/test_truth_plant.py; the shipped friction needs 6 anyway).
+STICK_MIN_SUBSTEPS = 6
 #: First contact, as a share of the deepest static penetration (inside the
 #: contact, where the Hunt-Crossley force is differentiable).
 TOUCH_FRACTION = 1e-3
@@ -128,6 +144,33 @@ def stiffest_mode(truth: TruthParams) -> StiffestMode:
     if best is None:
         raise ValueError("no corner states to search")
     return best
+
+
+def stick_rate_of(viscous: float, coulomb: float, static_ratio: float,
+                  smoothing_velocity: float, mass: float) -> float:
+    """The stick band's rate ``(nu + F_s / v_eps) / m_k`` [1/s] (``F_s = ratio F_c``).
+
+    ``-d accel / d v`` at rest: the friction's slope in the stick band over the
+    moving mass; the stuck piston's eigenvalue is at most this in magnitude (the
+    oil columns' stiffness k pulls the fast root of ``m s^2 + c s + k`` below c/m).
+    """
+    return (viscous + coulomb * static_ratio / smoothing_velocity) / mass
+
+
+def stick_rate(truth: TruthParams) -> float:
+    """:func:`stick_rate_of` of a numeric ``truth`` (with its mismatch) [1/s]."""
+    plant = truth.plant
+    return stick_rate_of(plant.friction_viscous, plant.friction_coulomb,
+                         truth.static_to_coulomb_ratio, truth.smoothing_velocity,
+                         plant.moving_mass)
+
+
+def stick_substeps_for(sample_time: float, rate: float) -> int:
+    """stick-slide's RK4 steps per sample while the piston sticks.
+
+    ``max(STICK_MIN_SUBSTEPS, ceil(tau rate / STICK_STEP_EIGENVALUE))``.
+    """
+    return max(STICK_MIN_SUBSTEPS, math.ceil(sample_time * rate / STICK_STEP_EIGENVALUE))
 
 
 def most_substeps(truth: TruthParams, mode: StiffestMode | None = None) -> int:
@@ -196,9 +239,11 @@ def check_substeps(truth: TruthParams, key: str = "integration.substeps") -> Non
 def resolve_substeps(truth: TruthParams) -> TruthParams:
     """``truth`` with its substeps chosen from its stiffest mode, within the accuracy bound.
 
-    ``max(min_substeps, required_substeps(..., ACCURATE_STEP_EIGENVALUE))``:
-    the stiffest mode (more friction, a narrower stick band, stiffer stops)
-    sets the step for accuracy, which also keeps it stable (1.2 < 2);
+    ``max(min_substeps, required_substeps(..., ACCURATE_STEP_EIGENVALUE),
+    ceil(tau stick_rate / STICK_ACCURATE_STEP_EIGENVALUE))``: the stiffest mode
+    (more friction, a narrower stick band, stiffer stops) sets the step for
+    accuracy, which also keeps it stable (1.2 < 2), and the stick band's rate
+    resolves the break-away (:data:`STICK_ACCURATE_STEP_EIGENVALUE`);
     ``integration.min_substeps`` is the floor for what the stiffest mode does
     not see (the oil column, ~1e3 rad/s, in a plant without friction). The
     integration tests of tests/test_truth_plant.py measure both. An explicit
@@ -208,7 +253,8 @@ def resolve_substeps(truth: TruthParams) -> TruthParams:
         check_substeps(truth)
         return truth
     accurate = required_substeps(truth, limit=ACCURATE_STEP_EIGENVALUE)
-    chosen = replace(truth, substeps=max(truth.min_substeps, accurate))
+    band = math.ceil(truth.sample_time * stick_rate(truth) / STICK_ACCURATE_STEP_EIGENVALUE)
+    chosen = replace(truth, substeps=max(truth.min_substeps, accurate, band))
     # the floor of the file may still be too many (a count no build finishes)
     check_substeps(chosen, key="integration.min_substeps")
     return chosen
