@@ -48,7 +48,7 @@ from design.discretization import rk4_step
 from .equations import N_TRUTH, amplified_rhs_expr, valve_amplifier
 from .parameters import INTEGRATION_SCHEMES, TruthParams
 from .runtime import Registry, parametric_truth
-from .stiffness import stick_rate_of, stick_substeps_for
+from .stiffness import oil_column_rate_of, stick_rate_of, stick_substeps_for
 
 SCHEMES = INTEGRATION_SCHEMES
 
@@ -319,13 +319,17 @@ def _stick_substeps_entry(truth: TruthParams):
     :func:`sim.plant.stiffness.stick_substeps` of the friction's stick rate, so a
     campaign's plant with more friction takes more stick steps in the same build.
     """
-    sample_time = truth.sample_time
+    sample_time, design = truth.sample_time, truth.design
+    share = (1.0 - STICK_VELOCITY_FRACTION ** 2) ** 2     # sigma'(s w) / sigma'(0)
 
     def compute(env) -> float:
         rate = stick_rate_of(env["plant.friction_viscous"], env["plant.friction_coulomb"],
                              env["truth.static_to_coulomb_ratio"],
                              env["truth.smoothing_velocity"], env["plant.moving_mass"])
-        return float(stick_substeps_for(sample_time, rate))
+        oil = oil_column_rate_of(env["plant.bulk_modulus"], design.piston_area,
+                                 design.area_ratio, design.stroke, env["plant.dead_volume_a"],
+                                 env["plant.dead_volume_b"], env["plant.moving_mass"])
+        return float(stick_substeps_for(sample_time, rate, oil, share))
     return compute
 
 

@@ -78,14 +78,20 @@ ACCURATE_STEP_EIGENVALUE = 1.2
 #: 9.4 Pa, 0.88 (x2, 24) 22.4 Pa, 0.81 (x2, 26) 15.5 Pa; 0.8 keeps 20 Pa with margin
 #: and leaves the shipped plant at 15 substeps (docs/simulator.md, "Integration").
 STICK_ACCURATE_STEP_EIGENVALUE = 0.8
-#: stick-slide's stick steps: h * stick rate at most this (RK4's stability with the
-#: margin of :data:`MAX_STEP_EIGENVALUE`; the stuck piston's velocity is slaved to
-#: the forces, so this mode barely moves and only needs to be damped).
-STICK_STEP_EIGENVALUE = 2.0
+#: stick-slide's stick steps: h * stick rate at most this (RK4 is stable to 2.785 and
+#: still damps the mode 2.4x per step at 2.2, R(-2.2) = 0.42; the stuck piston's
+#: velocity is slaved to the forces, so this mode barely moves and only needs to be
+#: damped). Experiment 1 at friction x1 against CVODES: 6 steps (h * rate = 1.76)
+#: 2.8e-9 m and 6.1 Pa, 5 (2.11) 3.3e-9 m and 6.4 Pa (tests/test_truth_plant.py).
+STICK_STEP_EIGENVALUE = 2.2
 #: ... and at least this many (h = 167 us), for what the stick rate does not see:
 #: without friction experiment 1 was 2.6e-8 m and 68 Pa off CVODES at 4, 4.8e-9 m
 #: and 12.9 Pa at 6 (tests/test_truth_plant.py; the shipped friction needs 6 anyway).
 STICK_MIN_SUBSTEPS = 6
+#: ... and this many where the friction damps the oil column beyond critical
+#: (h = 200 us for the spool, 500 rad/s, and the pressures): at half the friction 3
+#: steps (its stick rate's count) were 1.2e-8 m off CVODES on experiment 1.
+STICK_OVERDAMPED_MIN_SUBSTEPS = 5
 #: First contact, as a share of the deepest static penetration (inside the
 #: contact, where the Hunt-Crossley force is differentiable).
 TOUCH_FRACTION = 1e-3
@@ -165,12 +171,36 @@ def stick_rate(truth: TruthParams) -> float:
                          plant.moving_mass)
 
 
-def stick_substeps_for(sample_time: float, rate: float) -> int:
+def oil_column_rate_of(bulk_modulus: float, area: float, ratio: float, stroke: float,
+                       dead_a: float, dead_b: float, mass: float) -> float:
+    """The oil column's natural frequency [rad/s], at the stiffer end of the stroke.
+
+    ``sqrt(E' A^2 (1/V_A + alpha^2/V_B) / m_k)`` with the chamber volumes of
+    :func:`design.model.chamber_volume_a` and ``_b`` at x_p = 0 and at the stroke.
+    """
+    def column(x_p: float) -> float:
+        volume_a = dead_a + area * x_p
+        volume_b = dead_b + ratio * area * (stroke - x_p)
+        return bulk_modulus * area * area * (1 / volume_a + ratio * ratio / volume_b) / mass
+    return math.sqrt(max(column(0.0), column(stroke)))
+
+
+def stick_substeps_for(sample_time: float, rate: float, oil_rate: float,
+                       band_slope_share: float) -> int:
     """stick-slide's RK4 steps per sample while the piston sticks.
 
-    ``max(STICK_MIN_SUBSTEPS, ceil(tau rate / STICK_STEP_EIGENVALUE))``.
+    ``ceil(tau rate / STICK_STEP_EIGENVALUE)`` (the stuck piston's fast mode
+    needs stability only), at least :data:`STICK_OVERDAMPED_MIN_SUBSTEPS` where
+    the friction damps the oil column beyond critical even at the stick
+    branch's edge (``band_slope_share * rate > 2 oil_rate``, ``band_slope_share``
+    the friction's slope there over its slope at rest: the stuck piston has no
+    oscillation to resolve), else at least :data:`STICK_MIN_SUBSTEPS` (little or
+    no friction: the oil column rings).
     """
-    return max(STICK_MIN_SUBSTEPS, math.ceil(sample_time * rate / STICK_STEP_EIGENVALUE))
+    stable = math.ceil(sample_time * rate / STICK_STEP_EIGENVALUE)
+    if band_slope_share * rate > 2.0 * oil_rate:
+        return max(STICK_OVERDAMPED_MIN_SUBSTEPS, stable)
+    return max(STICK_MIN_SUBSTEPS, stable)
 
 
 def most_substeps(truth: TruthParams, mode: StiffestMode | None = None) -> int:
