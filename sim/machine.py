@@ -62,6 +62,7 @@ BENCH_TRUTH = {
     "mismatch.valve_damping_factor": (1.0, "truth / design"),
     "mismatch.sensor_noise_factor": (1.0, "truth / design"),
     "integration.min_substeps": (MIN_SUBSTEPS, "RK4 accuracy floor per sample"),
+    "integration.scheme": ("rk4", "rk4, two-regime or stick-slide (sim/plant/integration.py)"),
 }
 
 

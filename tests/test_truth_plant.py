@@ -36,9 +36,12 @@ from sim.plant.model import truth_rhs_function
 from sim.plant.stiffness import (
     ACCURATE_STEP_EIGENVALUE,
     MAX_STEP_EIGENVALUE,
+    STICK_ACCURATE_STEP_EIGENVALUE,
+    STICK_STEP_EIGENVALUE,
     check_substeps,
     most_substeps,
     required_substeps,
+    stick_rate,
     stiffest_mode,
 )
 
@@ -63,12 +66,14 @@ def _replay(step, x0, u, f_ref) -> np.ndarray:
     return states
 
 
-@pytest.fixture(scope="module", params=[1.0, 2.0], ids=["friction x1", "friction x2"])
+@pytest.fixture(scope="module", params=[1.0, 2.0, 0.0],
+                ids=["friction x1", "friction x2", "no friction"])
 def experiment1_replays(request, design, truth):
     """Experiment 1 closed loop once, then its inputs replayed with h, h/2 and CVODES.
 
-    With the shipped friction (the accuracy floor's 12 substeps) and with twice
-    it (the stick slope doubles: the plant picks more substeps itself).
+    With the shipped friction, with twice it (the stick slope doubles: the
+    plant picks more substeps itself) and without friction (the oil column
+    rings undamped; the accuracy floor sets the substeps).
     """
     plant = build_truth_plant(truth.with_overrides(friction_factor=request.param))
     setup = Setup(design=design, truth=plant.truth, plant=plant,
@@ -190,6 +195,8 @@ def test_valve_and_sensor_factors_scale_the_data_sheet_values(params, truth):
     ("stiffness = 1.0e7", "stiffness = 1.0e7\nstifness = 2.0", "unknown key end_stops.stifness"),
     ("force_loop_time_constant = 0.01", "force_loop_time_constant = 1e-6", "shorter"),
     ("[mismatch]", "[mismatch]\nstroke_factor = 1.0", "unknown key mismatch.stroke_factor"),
+    ('scheme = "rk4"', 'scheme = "rk5"', "integration.scheme: unknown integration scheme"),
+    ('scheme = "rk4"\n', "", "integration.scheme: missing"),
     ("bulk_modulus_factor = 1.0\n", "", "mismatch.bulk_modulus_factor: missing"),
 ])
 def test_bad_truth_file_is_refused_naming_the_key(tmp_path, params, old, new, message):
@@ -213,7 +220,7 @@ def test_stiffness_check_refuses_exactly_above_h_lambda_2(truth):
 
 
 @pytest.mark.parametrize("changes", [
-    {},                                                   # the shipped plant: the floor
+    {},                                                   # the shipped plant: the stop corner
     {"friction_factor": 0.0},                             # no friction: the stops set it
     {"friction_factor": 2.0},                             # stick slope 2 F_s / v_eps
     {"friction_factor": 5.0},
@@ -222,17 +229,22 @@ def test_stiffness_check_refuses_exactly_above_h_lambda_2(truth):
 ])
 def test_the_plant_picks_its_substeps_from_its_stiffest_mode(truth, changes):
     """For any friction and stick band the plant builds with max(min_substeps,
-    what its stiffest mode needs for accuracy): never refused, h |lambda| within
-    the accuracy limit (so also stable), and one substep fewer would not be."""
+    what its stiffest mode needs for accuracy, what the stick band's rate needs
+    at break-away): never refused, h |lambda| and h * rate within their accuracy
+    limits (so also stable), and one substep fewer would not be."""
     changed = truth.with_overrides(**changes)
     built = build_truth_plant(changed).truth
     mode = stiffest_mode(changed)
+    rate = stick_rate(changed)
     assert built.substep * mode.magnitude <= ACCURATE_STEP_EIGENVALUE < MAX_STEP_EIGENVALUE
-    assert built.substeps == max(truth.min_substeps,
+    assert built.substep * rate <= STICK_ACCURATE_STEP_EIGENVALUE
+    band = math.ceil(built.sample_time * rate / STICK_ACCURATE_STEP_EIGENVALUE)
+    assert built.substeps == max(truth.min_substeps, band,
                                  required_substeps(changed, mode, ACCURATE_STEP_EIGENVALUE))
-    if built.substeps > truth.min_substeps:          # chosen by the mode: one fewer is not
+    if built.substeps > truth.min_substeps:          # chosen by a rule: one fewer breaks it
         fewer = built.sample_time / (built.substeps - 1)
-        assert fewer * mode.magnitude > ACCURATE_STEP_EIGENVALUE
+        assert (fewer * mode.magnitude > ACCURATE_STEP_EIGENVALUE
+                or fewer * rate > STICK_ACCURATE_STEP_EIGENVALUE)
 
 
 def test_a_floor_below_the_stiffest_mode_is_raised_not_refused(tmp_path, params, truth):
@@ -530,15 +542,14 @@ def _pressure_noise_pa(params, truth) -> float:
     return truth.pressure_noise_volt * params.pressure_sensor_max / params.full_scale_voltage
 
 
-# Bounds of the two integration tests. Position: 1e-8 m, 700x below the 16-bit
+# Bounds of the integration tests. Position: 1e-8 m, 700x below the 16-bit
 # position LSB (7.2 um); pressure: a tenth of the transducer noise (20 Pa).
 # The replayed command is the default controller's; its error peaks where the
-# piston breaks away from the stick band at the start of the move. Measured at
-# the substeps the plant picks: friction x1 (15, h = 67 us) h vs h/2 2.9e-9 m
-# and 8.0 Pa, RK4 vs CVODES 3.2e-9 m and 8.7 Pa; friction x2 (24) 6.8e-9 m and
-# 18.8 Pa, 6.2e-9 m and 17.4 Pa. With the former fixed 12 substeps friction x1
-# gives 7.2e-9 m and 20.3 Pa against CVODES; friction x2 at 15 (the stability
-# limit alone) 4.1e-8 m and 114 Pa.
+# piston breaks away from the stick band at the start of the move. Measured
+# (RK4 vs CVODES) at the substeps the plant picks: friction x1 (15, h = 67 us)
+# 3.3e-9 m and 9.4 Pa; friction x2 (27: the stick band's rate sets them) about
+# 4e-9 m and 12 Pa, where 24 (the stop corner's rule alone) gave 8.1e-9 m and
+# 22.4 Pa; without friction (13) 6.2e-10 m and 0.8 Pa (docs/simulator.md).
 POSITION_BOUND = 1e-8
 
 
@@ -556,7 +567,7 @@ def test_rk4_step_agrees_with_cvodes_on_experiment_1(params, truth, experiment1_
     # same bounds as the halving test: RK4 at h is the coarser of the two
     assert np.abs(rk4[:, 0] - cvodes[:, 0]).max() < POSITION_BOUND
     assert np.abs(rk4[:, 2:4] - cvodes[:, 2:4]).max() < 0.1 * _pressure_noise_pa(params, truth)
-    # m/s; measured 3.1e-6 (x1) and 5.6e-6 (x2), in single samples where the
+    # m/s; measured 3.1e-6 (x1) and 5.6e-6 (x2, 24 substeps), in single samples where the
     # stick regularization is stiffest; the position it integrates to stays below 1e-8 m
     assert np.abs(rk4[:, 1] - cvodes[:, 1]).max() < 1e-4
 
@@ -569,17 +580,72 @@ def test_experiment_1_exercises_the_plant(experiment1_replays, truth):
     assert np.abs(log.u_applied).max() > 0.1
 
 
+def _scheme_replay(experiment1_replays, scheme):
+    log = experiment1_replays["log"]
+    plant = build_truth_plant(experiment1_replays["truth"].with_overrides(scheme=scheme))
+    return _replay(plant.step, log.x_truth[0], log.u_applied, log.load_reference)
+
+
 @pytest.mark.slow   # experiment 1 replayed with CVODES and with the two-regime step
 def test_two_regime_step_agrees_with_cvodes_on_experiment_1(params, truth, experiment1_replays):
-    """The cheaper scheme (goal: at most half the instructions, ``make bench``)
-    keeps the RK4 step's bounds against CVODES on the same replayed inputs."""
-    if experiment1_replays["truth"].friction_factor != 1.0:
-        # measured 1.23e-8 m at friction x2 (RK4: 6.2e-9 m): the coarse set's margins
-        # were tuned at the file's friction (docs/simulator.md, "Integration")
-        pytest.skip("two-regime holds the 1e-8 m bound at the file's friction only")
-    log, cvodes = experiment1_replays["log"], experiment1_replays["cvodes"]
-    plant = build_truth_plant(experiment1_replays["truth"].with_overrides(scheme="two-regime"))
-    states = _replay(plant.step, log.x_truth[0], log.u_applied, log.load_reference)
+    """The 6th-order coarse steps outside the stick band keep the RK4 step's bounds
+    against CVODES on the same replayed inputs (at the file's friction and without)."""
+    if experiment1_replays["truth"].friction_factor == 2.0:
+        # measured 1.36e-8 m and 37 Pa at friction x2 (RK4: 4e-9 m): the coarse set's
+        # margins were tuned at the file's friction; stick-slide starts its coarse steps
+        # further from the band (docs/simulator.md, "Integration")
+        pytest.skip("two-regime holds the 1e-8 m bound at the file's friction and without")
+    cvodes = experiment1_replays["cvodes"]
+    states = _scheme_replay(experiment1_replays, "two-regime")
     assert np.abs(states[:, 0] - cvodes[:, 0]).max() < POSITION_BOUND
     assert np.abs(states[:, 2:4] - cvodes[:, 2:4]).max() < 0.1 * _pressure_noise_pa(params,
                                                                                      truth)
+
+
+@pytest.mark.slow   # experiment 1 replayed with CVODES and with the stick-slide step
+def test_stick_slide_step_agrees_with_cvodes_on_experiment_1(params, truth, experiment1_replays):
+    """The cheapest scheme (a third of rk4's instructions, ``make bench``) keeps the
+    RK4 step's bounds against CVODES at friction x1, x2 and without friction.
+
+    Measured: x1 3.3e-9 m and 6.4 Pa (5 stick steps), x2 6.1e-9 m and 12.8 Pa
+    (10), no friction 4.8e-9 m and 12.9 Pa (6, the floor for the ringing oil
+    column; 4 gave 2.6e-8 m and 68 Pa).
+    """
+    cvodes = experiment1_replays["cvodes"]
+    states = _scheme_replay(experiment1_replays, "stick-slide")
+    assert np.abs(states[:, 0] - cvodes[:, 0]).max() < POSITION_BOUND
+    assert np.abs(states[:, 2:4] - cvodes[:, 2:4]).max() < 0.1 * _pressure_noise_pa(params,
+                                                                                     truth)
+
+
+@pytest.mark.parametrize("friction_factor", [0.0, 0.5, 1.0, 2.0, 5.0])
+def test_stick_steps_are_stable_for_every_state_they_accept(truth, friction_factor):
+    """The stick steps' h times the stiffest eigenvalue of the rhs Jacobian over the
+    states the stick branch accepts (at rest between the stops, pressures from the
+    air-release pressure to the coarse set's top, the spool anywhere) stays within
+    STICK_STEP_EIGENVALUE (RK4 damps it 2.4x per step there): the stick rate bounds it."""
+    import itertools
+
+    import casadi as ca
+
+    from sim.plant.equations import truth_rhs_expr
+    from sim.plant.integration import STICK_SLIDE_COARSE_BANDS, _coarse_limits
+
+    changed = truth.with_overrides(friction_factor=friction_factor, scheme="stick-slide")
+    plant = build_truth_plant(changed)
+    steps = plant.pieces.stick_substeps(plant.truth)
+    x, u, f_ref = ca.SX.sym("x", N_TRUTH), ca.SX.sym("u"), ca.SX.sym("F_load_ref")
+    jacobian = ca.Function("jacobian", [x, u, f_ref],
+                           [ca.jacobian(truth_rhs_expr(changed, x, u, f_ref), x)])
+    top = float(_coarse_limits(changed, STICK_SLIDE_COARSE_BANDS)[0])
+    limit = changed.spool_travel_limit
+    pressures = (changed.air_release_pressure, top)
+    largest = 0.0
+    for x_p, p_a, p_b, x_s in itertools.product(
+            (0.0, 0.5 * changed.plant.stroke, changed.plant.stroke), pressures, pressures,
+            (-limit, 0.0, limit)):
+        state = [x_p, 0.0, p_a, p_b, x_s, 0.0, 0.0]
+        largest = max(largest, np.abs(np.linalg.eigvals(np.asarray(
+            jacobian(state, x_s, 0.0)))).max())
+    assert largest <= stick_rate(changed) * (1 + 1e-12) or friction_factor == 0.0
+    assert changed.sample_time / steps * largest <= STICK_STEP_EIGENVALUE

@@ -175,6 +175,7 @@ _SCHEMA = {
     ("shutoff", "switching_time"): ("shutoff_switching_time", None, "positive"),
     ("sensors", "noise_seed"): ("noise_seed", None, "seed"),
     ("integration", "min_substeps"): ("min_substeps", None, "count"),
+    ("integration", "scheme"): ("scheme", None, "scheme"),
     ("loop", "computation_delay"): ("computation_delay", None, "flag"),
     ("mismatch", "bulk_modulus_factor"): ("bulk_modulus_factor", None, "positive"),
     ("mismatch", "moving_mass_factor"): ("moving_mass_factor", None, "positive"),
@@ -197,6 +198,11 @@ def _check_value(value, rule: str, where: str):
     if rule == "flag":
         if not isinstance(value, bool):
             raise ParameterError(f"{where}: expected true or false, got {shown_value(value)}")
+        return value
+    if rule == "scheme":
+        if value not in INTEGRATION_SCHEMES:
+            raise ParameterError(f"{where}: unknown integration scheme {shown_value(value)}; "
+                                 f"choose one of {', '.join(INTEGRATION_SCHEMES)}")
         return value
     if rule in ("count", "seed"):
         if isinstance(value, bool) or not isinstance(value, int):
@@ -228,7 +234,7 @@ def _validate_consistency(truth: TruthParams) -> None:
     low, high = representable_range("double")
     for (section, key), (attribute, _, rule) in _SCHEMA.items():
         value = getattr(truth, attribute)
-        if rule not in ("count", "seed", "flag") and value != 0.0 and not low <= value <= high:
+        if rule not in ("count", "seed", "flag", "scheme") and value != 0.0 and not low <= value <= high:
             raise ParameterError(
                 f"{where}: {section}.{key} = {value!r} is outside [{low:.2g}, {high:.2g}], where "
                 f"the simulation (double) keeps it and its products finite")
