@@ -155,7 +155,9 @@ def test_loop_source_is_plc_style_c(setup):
         '#include "hydrosmc_loop.h"', '#include "ctl.h"', '#include "sensors.h"',
         # every scheme's pieces (the two-regime ones inside #if LOOP_TWO_REGIME)
         *[f'#include "{TRUTH_PREFIX}truth_{name}.h"' for name in (
-            "start", "rk4_substep", "region_substep", "coarse_start", "coarse_sample")]]
+            "start", "rk4_substep", "region_substep", "coarse_start", "coarse_sample")],
+        # stick-slide's stick steps inside #if LOOP_STICK
+        f'#include "{TRUTH_PREFIX}truth_stick_substep.h"']
     assert "ctl(arg, res, iw, w, 0)" in source
 
 
@@ -182,24 +184,34 @@ def test_library_exports_the_truth_plant_functions(setup, c_loop):
                                   np.asarray(step(x0, 0.3, 150.0)).ravel())
 
 
-def test_two_regime_c_sample_equals_the_python_step(setup, controller_dir, tmp_path):
-    """hydrosmc_truth_sample's branch choice (coarse / region RK4 / full RK4) in C
-    gives the doubles of the composed Python step, on the states of a move."""
+@pytest.mark.parametrize("scheme", ["two-regime", "stick-slide"])
+def test_scheme_c_sample_equals_the_python_step(setup, controller_dir, tmp_path, scheme):
+    """hydrosmc_truth_sample's branch choice (coarse / stick / region RK4 / full RK4)
+    in C gives the doubles of the composed Python step, on the states of experiment 1
+    (standstill and move), and the whole C loop equals the Python loop."""
     from sim.plant import build_truth_plant
 
-    plant = build_truth_plant(setup.truth.with_overrides(scheme="two-regime"))
+    plant = build_truth_plant(setup.truth.with_overrides(scheme=scheme))
     loop = CLoop.build(plant, controller_dir, build_root=tmp_path)
-    inputs = experiment_1(setup, CROSS_CHECK_SECONDS)
+    inputs = dataclasses.replace(experiment_1(setup, CROSS_CHECK_SECONDS), truth=plant.truth)
     arrays = loop.prepare(inputs)
     loop.run_arrays(arrays)
     c_step, _ = loop.truth_functions()
     applied = arrays.log_out[:, OUT_COLUMNS.index("u_applied")]
-    coarse = 0
+    coarse = stuck = 0
     pieces, theta = plant.pieces, plant.theta
-    for k in range(1500, 3500, 10):          # the move: the coarse branch is taken
+    for k in range(1000, 3500, 10):          # standstill (stick steps) and the move (coarse)
         x, u, load = arrays.log_x[k], applied[k], arrays.load_reference[k]
         np.testing.assert_array_equal(c_step(x, u, load),
                                       np.asarray(plant.step(x, u, load)).ravel())
         start, u_valve = pieces.start(x, u, load)
         coarse += bool(pieces.coarse_start(start, u_valve, load, theta))
-    assert coarse > 20                        # both branches were compared
+        if pieces.stick_substep is not None:
+            stuck += bool(pieces.stick_substep(start, u_valve, load, theta,
+                                               plant.truth.sample_time
+                                               / pieces.stick_substeps(plant.truth))[1])
+    assert coarse > 20                        # the coarse branch was compared
+    if scheme == "stick-slide":
+        assert stuck > 20                     # ... and the stick steps
+        c_log = loop.run(inputs)
+        assert_logs_equal(c_log, run_closed_loop(plant, setup.controller, inputs))
