@@ -5,7 +5,8 @@ loop (experiment 1, the default law, the bench's loop length) is built in C
 and measured: x86 instructions per sample of the truth plant's sample
 function (``hydrosmc_truth_sample``) and of the whole loop, under callgrind
 over the *whole* run (the first 500 samples are the standstill before the
-move, where the two-regime scheme runs RK4 only), and the C loop's wall
+move, where the two-regime scheme runs RK4 only and stick-slide its stick
+steps), against :data:`BASELINE_PLANT_INSTRUCTIONS` too, and the C loop's wall
 time (median). The accuracy of each scheme against CVODES is a test
 (tests/test_truth_plant.py, ``*_agrees_with_cvodes_on_experiment_1``).
 """
@@ -26,6 +27,11 @@ from . import harness as harness_lib
 
 LOG = logging.getLogger(__name__)
 
+#: The truth plant's instructions per sample the cheaper scheme is held against:
+#: 12 RK4 substeps with compiled-in constants (commit c6f2703, docs/benchmarks.md);
+#: the goal is at most half of it, at the same accuracy against CVODES.
+BASELINE_PLANT_INSTRUCTIONS = 12075
+
 
 def compare_schemes(setup, spec, modes, controller_dir: Path, build_dir: Path,
                     repeats: int) -> dict:
@@ -45,6 +51,8 @@ def compare_schemes(setup, spec, modes, controller_dir: Path, build_dir: Path,
             walls.append(time.perf_counter() - start)
         entry: dict = {"substeps": plant.truth.substeps, "samples": arrays.samples,
                        "wall_seconds_median": float(np.median(walls))}
+        if plant.pieces.stick_index is not None:
+            entry["stick_substeps"] = plant.pieces.stick_substeps(plant.truth)
         if reference is None:
             reference = arrays.log_x[:, 0].copy()
         entry["max_position_difference_vs_rk4_m"] = float(
@@ -67,6 +75,8 @@ def compare_schemes(setup, spec, modes, controller_dir: Path, build_dir: Path,
         if "plant_instructions_per_sample" in base and "plant_instructions_per_sample" in entry:
             entry["plant_instructions_vs_rk4"] = (entry["plant_instructions_per_sample"]
                                                   / base["plant_instructions_per_sample"])
+            entry["plant_instructions_vs_baseline"] = (entry["plant_instructions_per_sample"]
+                                                       / BASELINE_PLANT_INSTRUCTIONS)
         entry["wall_vs_rk4"] = entry["wall_seconds_median"] / base["wall_seconds_median"]
     return results
 
@@ -78,9 +88,15 @@ def scheme_rows(schemes: dict | None) -> list[tuple[str, str, str]]:
         plant = entry.get("plant_instructions_per_sample")
         value = (f"{plant:.0f} instr./sample (plant), "
                  f"{entry['loop_instructions_per_sample']:.0f} (loop), "
-                 f"{entry.get('plant_instructions_vs_rk4', 1.0):.1%} of rk4; "
+                 f"{entry.get('plant_instructions_vs_rk4', 1.0):.1%} of rk4, "
+                 f"{entry['plant_instructions_vs_baseline']:.1%} of "
+                 f"{BASELINE_PLANT_INSTRUCTIONS:,}; "
                  if plant is not None else "")
         value += f"{entry['wall_seconds_median'] * 1e3:.1f} ms ({entry['wall_vs_rk4']:.2f}x)"
-        goal = "<= 50 % of rk4" if name != "rk4" else "baseline"
-        rows.append((f"truth plant {name} ({entry['substeps']} RK4 substeps)", value, goal))
+        goal = (f"<= 50 % of {BASELINE_PLANT_INSTRUCTIONS:,} (12 RK4 substeps, constants)"
+                if name != "rk4" else "today's scheme")
+        steps = f"{entry['substeps']} RK4 substeps"
+        if "stick_substeps" in entry:
+            steps += f", {entry['stick_substeps']} while stuck"
+        rows.append((f"truth plant {name} ({steps})", value, goal))
     return rows

@@ -234,7 +234,9 @@ def _validate_consistency(truth: TruthParams) -> None:
     low, high = representable_range("double")
     for (section, key), (attribute, _, rule) in _SCHEMA.items():
         value = getattr(truth, attribute)
-        if rule not in ("count", "seed", "flag", "scheme") and value != 0.0 and not low <= value <= high:
+        if rule in ("count", "seed", "flag", "scheme"):
+            continue
+        if value != 0.0 and not low <= value <= high:
             raise ParameterError(
                 f"{where}: {section}.{key} = {value!r} is outside [{low:.2g}, {high:.2g}], where "
                 f"the simulation (double) keeps it and its products finite")
