@@ -27,6 +27,17 @@ Schemes (:data:`SCHEMES`):
   the working region (the same doubles where it holds, 60 % of the
   operations) and again with the full one if a stage leaves the region.
 
+* ``stick-slide`` -- ``two-regime`` with its coarse steps from
+  :data:`STICK_SLIDE_COARSE_BANDS` stick bands, and a third branch, tried
+  after the coarse one: while the piston sticks (|v| below
+  :data:`STICK_VELOCITY_FRACTION` of the band at every stage, every stage in
+  the working region below the coarse top pressure) RK4 with the region's
+  right-hand side at the stick steps of theta
+  (:func:`sim.plant.stiffness.stick_substeps_for`: the stick rate's stability,
+  5 for the shipped plant instead of 15). The stuck piston's velocity is
+  slaved to the forces, so its fast mode only needs to be damped. Break-aways
+  fall back to the region's RK4 at the plant's substeps.
+
 Why these (measured on experiment 1 against CVODES; docs/simulator.md,
 "Integration"): the RK4 error comes from the stick band, not from the oil
 column; linearly implicit (Rosenbrock) and exponential schemes are no more

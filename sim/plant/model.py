@@ -32,7 +32,8 @@ Physics beyond the design model (numbers in ``sim/plant/truth_plant.toml``):
 Integration (``sim/plant/integration.py``): classic RK4, ``substeps`` steps per
 sample (the file's accuracy floor, 12, or more, as the stiffest mode needs:
 ``sim/plant/stiffness.py``), or a 6th-order method outside the friction's
-stick band. The step's parameters are run-time inputs of its C
+stick band (``two-regime``), and with that fewer RK4 steps while the piston
+sticks (``stick-slide``); ``[integration] scheme`` in the truth file. The step's parameters are run-time inputs of its C
 (``sim/plant/runtime.py``): one build serves any truth plant.
 
 Every nonlinearity is a rational or polynomial expression with square roots
