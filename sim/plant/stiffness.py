@@ -28,6 +28,13 @@ effects act together:
 The check is an upper bound over these states, not an estimate along one
 trajectory: the piston may never visit some of the combinations.
 
+For accuracy the plant also resolves the stick band's rate
+``r = (nu + F_s / v_eps) / m_k`` (:func:`stick_rate`): where the piston breaks
+away RK4's error falls with ``(h r)^4``, and the stop corner's eigenvalue grows
+less than the friction does (:data:`STICK_ACCURATE_STEP_EIGENVALUE`). The same
+rate sets the stick-slide scheme's steps while the piston sticks
+(:func:`stick_substeps_for`), where only stability is needed.
+
 The same mode bounds the substeps from above. More substeps make the plant
 more accurate only while the integration error is something the controller
 could see; it sees the plant through the ADC. RK4's local error on a mode
