@@ -649,3 +649,20 @@ def test_stick_steps_are_stable_for_every_state_they_accept(truth, friction_fact
             jacobian(state, x_s, 0.0)))).max())
     assert largest <= stick_rate(changed) * (1 + 1e-12) or friction_factor == 0.0
     assert changed.sample_time / steps * largest <= STICK_STEP_EIGENVALUE
+
+
+@pytest.mark.parametrize("zeta", [0.0, 0.49, 0.7, 1.0, 1.3])
+def test_spool_transition_in_closed_form_is_the_matrix_exponential(zeta):
+    """The coarse pieces' exact spool transition (theta entries computed per run)
+    equals scipy's expm of the spool's 2x2 system: under-, critically and
+    overdamped, over the coarse steps' times."""
+    from scipy.linalg import expm
+
+    from sim.plant.integration import spool_transition_matrix
+
+    omega = 2 * math.pi * 80.0
+    for t in (1 / 6e3, 1 / 3e3, 1e-3):
+        exact = expm(np.array([[0.0, 1.0], [-omega ** 2, -2 * zeta * omega]]) * t).ravel()
+        # 1e-12 relative to the largest entry (w^2 t ~ 2.5e2): rounding of either form
+        np.testing.assert_allclose(spool_transition_matrix(omega, zeta, t), exact,
+                                   rtol=1e-12, atol=1e-12 * np.abs(exact).max())

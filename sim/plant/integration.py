@@ -46,13 +46,13 @@ accurate per operation there, and Dormand-Prince 5 at 3 steps leaves up to
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
 import numpy as np
-from scipy.linalg import expm
 
 from design.discretization import rk4_step
 
@@ -110,13 +110,35 @@ def _spool_transition(registry: Registry, truth: TruthParams) -> list[list[ca.SX
         def compute(env) -> float:
             if index == 4:
                 return math.exp(-t * h / lag_time) if lag_time > 0 else 0.0
-            w = env["plant.valve_natural_frequency"]
-            zeta = env["plant.valve_damping_ratio"]
-            phi = expm(np.array([[0.0, 1.0], [-w * w, -2.0 * zeta * w]]) * (t * h))
-            return float(phi.ravel()[index])
+            return spool_transition_matrix(env["plant.valve_natural_frequency"],
+                                           env["plant.valve_damping_ratio"], t * h)[index]
         return registry.add(f"spool_transition[{t!r}][{index}]", compute)
 
     return [[entry(t, i) for i in range(5)] for t in _SPOOL_TIMES]
+
+
+@functools.lru_cache(maxsize=256)
+def spool_transition_matrix(omega: float, zeta: float, t: float) -> tuple[float, ...]:
+    """``expm([[0, 1], [-w^2, -2 zeta w]] t)`` row-major, in closed form [-, s, 1/s^2, -].
+
+    The spool's deviation from a held input over ``t`` seconds. Closed form
+    instead of ``scipy.linalg.expm``: a campaign computes theta per run, and
+    the Pade approximant of 32 matrices took longer than the run's C loop
+    (tests/test_truth_plant.py checks it against expm).
+    """
+    a = zeta * omega
+    decay = math.exp(-a * t)
+    square = omega * omega * (1.0 - zeta * zeta)         # damped frequency squared
+    if square > 0.0:
+        damped = math.sqrt(square)
+        even, odd = math.cos(damped * t), math.sin(damped * t) / damped
+    elif square < 0.0:
+        damped = math.sqrt(-square)
+        even, odd = math.cosh(damped * t), math.sinh(damped * t) / damped
+    else:
+        even, odd = 1.0, t
+    return (decay * (even + a * odd), decay * odd, -decay * omega * omega * odd,
+            decay * (even - a * odd))
 
 
 def clamp_state(truth: TruthParams, x, f_load_ref):
