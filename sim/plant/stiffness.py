@@ -238,7 +238,8 @@ def required_substeps(truth: TruthParams, mode: StiffestMode | None = None,
     return max(1, math.ceil(truth.sample_time * mode.magnitude / limit))
 
 
-def check_substeps(truth: TruthParams, key: str = "integration.substeps") -> None:
+def check_substeps(truth: TruthParams, key: str = "integration.substeps",
+                   mode: StiffestMode | None = None) -> None:
     """Raise :class:`ParameterError` unless ``truth.substeps`` resolves the stiffest mode.
 
     The substep must satisfy ``h |lambda| <= MAX_STEP_EIGENVALUE`` for every
@@ -252,7 +253,7 @@ def check_substeps(truth: TruthParams, key: str = "integration.substeps") -> Non
     """
     if truth.substeps is None:
         raise ValueError("check_substeps needs an explicit count (resolve_substeps chooses one)")
-    mode = stiffest_mode(truth)
+    mode = stiffest_mode(truth) if mode is None else mode
     if not math.isfinite(mode.magnitude):
         raise ParameterError(
             f"{truth.source}: the plant's stiffest mode is not finite ({mode.describe()}): "
@@ -289,9 +290,10 @@ def resolve_substeps(truth: TruthParams) -> TruthParams:
     if truth.substeps is not None:
         check_substeps(truth)
         return truth
-    accurate = required_substeps(truth, limit=ACCURATE_STEP_EIGENVALUE)
+    mode = stiffest_mode(truth)             # once: a campaign resolves every run's plant
+    accurate = required_substeps(truth, mode, limit=ACCURATE_STEP_EIGENVALUE)
     band = math.ceil(truth.sample_time * stick_rate(truth) / STICK_ACCURATE_STEP_EIGENVALUE)
     chosen = replace(truth, substeps=max(truth.min_substeps, accurate, band))
     # the floor of the file may still be too many (a count no build finishes)
-    check_substeps(chosen, key="integration.min_substeps")
+    check_substeps(chosen, key="integration.min_substeps", mode=mode)
     return chosen
