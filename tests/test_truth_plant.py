@@ -36,11 +36,12 @@ from sim.plant.model import truth_rhs_function
 from sim.plant.stiffness import (
     ACCURATE_STEP_EIGENVALUE,
     MAX_STEP_EIGENVALUE,
-    STICK_ACCURATE_STEP_EIGENVALUE,
+    STICK_STABLE_STEP_EIGENVALUE,
     STICK_STEP_EIGENVALUE,
     check_substeps,
     most_substeps,
     required_substeps,
+    stick_mode,
     stick_rate,
     stiffest_mode,
 )
@@ -229,22 +230,31 @@ def test_stiffness_check_refuses_exactly_above_h_lambda_2(truth):
 ])
 def test_the_plant_picks_its_substeps_from_its_stiffest_mode(truth, changes):
     """For any friction and stick band the plant builds with max(min_substeps,
-    what its stiffest mode needs for accuracy, what the stick band's rate needs
-    at break-away): never refused, h |lambda| and h * rate within their accuracy
-    limits (so also stable), and one substep fewer would not be."""
+    what its stiffest mode needs for accuracy, what the stick mode needs for
+    the break-away): never refused, h |lambda| within both accuracy limits (so
+    also stable), and one substep fewer would break one of them."""
     changed = truth.with_overrides(**changes)
     built = build_truth_plant(changed).truth
-    mode = stiffest_mode(changed)
-    rate = stick_rate(changed)
+    mode, stick = stiffest_mode(changed), stick_mode(changed)
     assert built.substep * mode.magnitude <= ACCURATE_STEP_EIGENVALUE < MAX_STEP_EIGENVALUE
-    assert built.substep * rate <= STICK_ACCURATE_STEP_EIGENVALUE
-    band = math.ceil(built.sample_time * rate / STICK_ACCURATE_STEP_EIGENVALUE)
-    assert built.substeps == max(truth.min_substeps, band,
-                                 required_substeps(changed, mode, ACCURATE_STEP_EIGENVALUE))
-    if built.substeps > truth.min_substeps:          # chosen by a rule: one fewer breaks it
+    assert built.substep * stick <= STICK_STEP_EIGENVALUE
+    assert built.substeps == max(truth.min_substeps,
+                                 required_substeps(changed, mode, ACCURATE_STEP_EIGENVALUE),
+                                 math.ceil(built.sample_time * stick / STICK_STEP_EIGENVALUE))
+    if built.substeps > truth.min_substeps:          # chosen by a mode: one fewer is not
         fewer = built.sample_time / (built.substeps - 1)
         assert (fewer * mode.magnitude > ACCURATE_STEP_EIGENVALUE
-                or fewer * rate > STICK_ACCURATE_STEP_EIGENVALUE)
+                or fewer * stick > STICK_STEP_EIGENVALUE)
+
+
+def test_the_break_away_decides_the_substeps_from_about_1_1_times_the_friction(truth):
+    """The stick mode is the friction's: 1.05e4 1/s at the file's friction,
+    proportional to it; the stiffest mode (a stop) keeps the shipped plant's 15."""
+    stick = {f: stick_mode(truth.with_overrides(friction_factor=f)) for f in (1.0, 2.0)}
+    assert 1.0e4 < stick[1.0] < 1.1e4   # (nu + F_s / v_eps) / m of the file: 1.05e4 1/s
+    assert stick[2.0] == pytest.approx(2 * stick[1.0], rel=0.01)
+    assert build_truth_plant(truth).truth.substeps == 15
+    assert build_truth_plant(truth.with_overrides(friction_factor=2.0)).truth.substeps == 29
 
 
 def test_a_floor_below_the_stiffest_mode_is_raised_not_refused(tmp_path, params, truth):
@@ -545,11 +555,13 @@ def _pressure_noise_pa(params, truth) -> float:
 # Bounds of the integration tests. Position: 1e-8 m, 700x below the 16-bit
 # position LSB (7.2 um); pressure: a tenth of the transducer noise (20 Pa).
 # The replayed command is the default controller's; its error peaks where the
-# piston breaks away from the stick band at the start of the move. Measured
-# (RK4 vs CVODES) at the substeps the plant picks: friction x1 (15, h = 67 us)
-# 3.3e-9 m and 9.4 Pa; friction x2 (27: the stick band's rate sets them) about
-# 4e-9 m and 12 Pa, where 24 (the stop corner's rule alone) gave 8.1e-9 m and
-# 22.4 Pa; without friction (13) 6.2e-10 m and 0.8 Pa (docs/simulator.md).
+# piston breaks away from the stick band at the start of the move. Measured at
+# the substeps the plant picks: friction x1 (15, h = 67 us) h vs h/2 3.1e-9 m
+# and 8.7 Pa, RK4 vs CVODES 3.3e-9 m and 9.4 Pa; friction x2 (29: the stick
+# mode's rule) 3.8e-9 m and 10.5 Pa, 3.2e-9 m and 8.9 Pa. With the stiffest
+# mode's rule alone friction x2 got 24 substeps and 22.4 Pa against CVODES;
+# with the former fixed 12 substeps friction x1 gives 8.1e-9 m and 22.6 Pa.
+# Without friction (13) 6.2e-10 m and 0.8 Pa against CVODES.
 POSITION_BOUND = 1e-8
 
 
@@ -567,7 +579,7 @@ def test_rk4_step_agrees_with_cvodes_on_experiment_1(params, truth, experiment1_
     # same bounds as the halving test: RK4 at h is the coarser of the two
     assert np.abs(rk4[:, 0] - cvodes[:, 0]).max() < POSITION_BOUND
     assert np.abs(rk4[:, 2:4] - cvodes[:, 2:4]).max() < 0.1 * _pressure_noise_pa(params, truth)
-    # m/s; measured 3.1e-6 (x1) and 5.6e-6 (x2, 24 substeps), in single samples where the
+    # m/s; measured 3.4e-6 (x1) and 3.1e-6 (x2), in single samples where the
     # stick regularization is stiffest; the position it integrates to stays below 1e-8 m
     assert np.abs(rk4[:, 1] - cvodes[:, 1]).max() < 1e-4
 
@@ -623,7 +635,8 @@ def test_stick_steps_are_stable_for_every_state_they_accept(truth, friction_fact
     """The stick steps' h times the stiffest eigenvalue of the rhs Jacobian over the
     states the stick branch accepts (at rest between the stops, pressures from the
     air-release pressure to the coarse set's top, the spool anywhere) stays within
-    STICK_STEP_EIGENVALUE (RK4 damps it 2.4x per step there): the stick rate bounds it."""
+    STICK_STABLE_STEP_EIGENVALUE (RK4 damps it 2.4x per step there): the stick rate
+    bounds it."""
     import itertools
 
     import casadi as ca
@@ -648,7 +661,7 @@ def test_stick_steps_are_stable_for_every_state_they_accept(truth, friction_fact
         largest = max(largest, np.abs(np.linalg.eigvals(np.asarray(
             jacobian(state, x_s, 0.0)))).max())
     assert largest <= stick_rate(changed) * (1 + 1e-12) or friction_factor == 0.0
-    assert changed.sample_time / steps * largest <= STICK_STEP_EIGENVALUE
+    assert changed.sample_time / steps * largest <= STICK_STABLE_STEP_EIGENVALUE
 
 
 @pytest.mark.parametrize("zeta", [0.0, 0.49, 0.7, 1.0, 1.3])

@@ -28,14 +28,12 @@ effects act together:
 The check is an upper bound over these states, not an estimate along one
 trajectory: the piston may never visit some of the combinations.
 
-For accuracy the plant also resolves the stick band's rate
-``r = (nu + F_s / v_eps) / m_k`` (:func:`stick_rate`): where the piston breaks
-away RK4's error falls with ``(h r)^4``, and the stop corner's eigenvalue grows
-less than the friction does (:data:`STICK_ACCURATE_STEP_EIGENVALUE`). The same
-rate sets the stick-slide scheme's steps while the piston sticks
-(:func:`stick_substeps_for`), where only stability is needed.
+The stick band's rate ``r = (nu + F_s / v_eps) / m_k`` (:func:`stick_rate`)
+sets the stick-slide scheme's steps while the piston sticks
+(:func:`stick_substeps_for`), where only stability is needed: it bounds the
+stuck piston's eigenvalues.
 
-The same mode bounds the substeps from above. More substeps make the plant
+The same stiffest mode bounds the substeps from above. More substeps make the plant
 more accurate only while the integration error is something the controller
 could see; it sees the plant through the ADC. RK4's local error on a mode
 is ``|exp(z) - R(z)| ~ |z|^5 / 120`` relative (``z = h lambda``), so over one
@@ -77,20 +75,20 @@ RK4_ERROR_CONSTANT = 120.0
 #: 20.3 Pa) and below 1.2 with twice it (24 substeps: 6.3e-9 m, 17.6 Pa); RK4's
 #: error falls with (h |lambda|)^4 (docs/simulator.md, "Integration").
 ACCURATE_STEP_EIGENVALUE = 1.2
-#: h * stick rate (:func:`stick_rate`) the plant chooses as well: the RK4 error
-#: where the piston breaks away from the stick band falls with (h * rate)^4, and
-#: the stop corner's |lambda| (the rule above) grows less than the friction, so with
-#: more friction it under-resolves the band. Measured on experiment 1 against
-#: CVODES (tests/test_truth_plant.py): h * rate = 0.70 (friction x1, 15 substeps)
-#: 9.4 Pa, 0.88 (x2, 24) 22.4 Pa, 0.81 (x2, 26) 15.5 Pa; 0.8 keeps 20 Pa with margin
-#: and leaves the shipped plant at 15 substeps (docs/simulator.md, "Integration").
-STICK_ACCURATE_STEP_EIGENVALUE = 0.8
+#: h |lambda| allowed for the stick mode at mid-stroke (:func:`stick_mode`): the
+#: accuracy where the piston breaks away, which the stiffest mode (on a stop)
+#: does not see. Measured on experiment 1 (the default controller's valve command
+#: replayed open loop, RK4 against CVODES), the break-away error is one function
+#: of h |lambda_stick| at friction x1 and x2 (x1: 0.70 -> 9.4 Pa, 0.87 -> 22.6 Pa;
+#: x2: 0.73 -> 8.9 Pa, 0.84 -> 19.1 Pa), falling with its 4th power, and
+#: reaches the tests' 20 Pa near 0.85: 0.75 keeps it near 12 Pa.
+STICK_STEP_EIGENVALUE = 0.75
 #: stick-slide's stick steps: h * stick rate at most this (RK4 is stable to 2.785 and
 #: still damps the mode 2.4x per step at 2.2, R(-2.2) = 0.42; the stuck piston's
 #: velocity is slaved to the forces, so this mode barely moves and only needs to be
 #: damped). Experiment 1 at friction x1 against CVODES: 6 steps (h * rate = 1.76)
 #: 2.8e-9 m and 6.1 Pa, 5 (2.11) 3.3e-9 m and 6.4 Pa (tests/test_truth_plant.py).
-STICK_STEP_EIGENVALUE = 2.2
+STICK_STABLE_STEP_EIGENVALUE = 2.2
 #: ... and at least this many (h = 167 us), for what the stick rate does not see:
 #: without friction experiment 1 was 2.6e-8 m and 68 Pa off CVODES at 4, 4.8e-9 m
 #: and 12.9 Pa at 6 (tests/test_truth_plant.py; the shipped friction needs 6 anyway).
@@ -159,6 +157,29 @@ def stiffest_mode(truth: TruthParams) -> StiffestMode:
     return best
 
 
+def stick_state(truth: TruthParams) -> np.ndarray:
+    """(7,) the piston at rest at mid-stroke, valve closed, pressures split at supply."""
+    plant = truth.plant
+    # A_k (p_A - alpha p_B) = 0 with p_A + p_B = p_s (the centred valve's split)
+    p_b = plant.supply_pressure / (1 + plant.area_ratio)
+    return np.array([0.5 * plant.stroke, 0.0, plant.supply_pressure - p_b, p_b, 0.0, 0.0, 0.0])
+
+
+def stick_mode(truth: TruthParams) -> float:
+    """|lambda| [1/s] of the fastest mode of a piston sticking at mid-stroke.
+
+    The friction regularization at rest, ``(nu + F_s / v_eps) / m`` plus the
+    oil column's coupling: 1.05e4 1/s on the bench, twice that with twice its
+    friction, the oil column's 836 rad/s without friction. The accuracy of a
+    break-away depends on it (:data:`STICK_STEP_EIGENVALUE`).
+    """
+    x, u, f_ref = ca.SX.sym("x", N_TRUTH), ca.SX.sym("u"), ca.SX.sym("F_load_ref")
+    jacobian = ca.Function("truth_jacobian", [x, u, f_ref],
+                           [ca.jacobian(truth_rhs_expr(truth, x, u, f_ref), x)])
+    block = np.asarray(jacobian(stick_state(truth), 0.0, 0.0))
+    return float(np.abs(np.linalg.eigvals(block)).max())
+
+
 def stick_rate_of(viscous: float, coulomb: float, static_ratio: float,
                   smoothing_velocity: float, mass: float) -> float:
     """The stick band's rate ``(nu + F_s / v_eps) / m_k`` [1/s] (``F_s = ratio F_c``).
@@ -196,7 +217,7 @@ def stick_substeps_for(sample_time: float, rate: float, oil_rate: float,
                        band_slope_share: float) -> int:
     """stick-slide's RK4 steps per sample while the piston sticks.
 
-    ``ceil(tau rate / STICK_STEP_EIGENVALUE)`` (the stuck piston's fast mode
+    ``ceil(tau rate / STICK_STABLE_STEP_EIGENVALUE)`` (the stuck piston's fast mode
     needs stability only), at least :data:`STICK_OVERDAMPED_MIN_SUBSTEPS` where
     the friction damps the oil column beyond critical even at the stick
     branch's edge (``band_slope_share * rate > 2 oil_rate``, ``band_slope_share``
@@ -204,7 +225,7 @@ def stick_substeps_for(sample_time: float, rate: float, oil_rate: float,
     oscillation to resolve), else at least :data:`STICK_MIN_SUBSTEPS` (little or
     no friction: the oil column rings).
     """
-    stable = math.ceil(sample_time * rate / STICK_STEP_EIGENVALUE)
+    stable = math.ceil(sample_time * rate / STICK_STABLE_STEP_EIGENVALUE)
     if band_slope_share * rate > 2.0 * oil_rate:
         return max(STICK_OVERDAMPED_MIN_SUBSTEPS, stable)
     return max(STICK_MIN_SUBSTEPS, stable)
@@ -278,10 +299,11 @@ def resolve_substeps(truth: TruthParams) -> TruthParams:
     """``truth`` with its substeps chosen from its stiffest mode, within the accuracy bound.
 
     ``max(min_substeps, required_substeps(..., ACCURATE_STEP_EIGENVALUE),
-    ceil(tau stick_rate / STICK_ACCURATE_STEP_EIGENVALUE))``: the stiffest mode
+    ceil(tau |lambda_stick| / STICK_STEP_EIGENVALUE))``: the stiffest mode
     (more friction, a narrower stick band, stiffer stops) sets the step for
-    accuracy, which also keeps it stable (1.2 < 2), and the stick band's rate
-    resolves the break-away (:data:`STICK_ACCURATE_STEP_EIGENVALUE`);
+    accuracy, which also keeps it stable (1.2 < 2), and the stick mode at
+    mid-stroke for the break-away (:func:`stick_mode`; it decides from about
+    1.1 times the bench's friction on);
     ``integration.min_substeps`` is the floor for what the stiffest mode does
     not see (the oil column, ~1e3 rad/s, in a plant without friction). The
     integration tests of tests/test_truth_plant.py measure both. An explicit
@@ -292,8 +314,8 @@ def resolve_substeps(truth: TruthParams) -> TruthParams:
         return truth
     mode = stiffest_mode(truth)             # once: a campaign resolves every run's plant
     accurate = required_substeps(truth, mode, limit=ACCURATE_STEP_EIGENVALUE)
-    band = math.ceil(truth.sample_time * stick_rate(truth) / STICK_ACCURATE_STEP_EIGENVALUE)
-    chosen = replace(truth, substeps=max(truth.min_substeps, accurate, band))
+    break_away = math.ceil(truth.sample_time * stick_mode(truth) / STICK_STEP_EIGENVALUE)
+    chosen = replace(truth, substeps=max(truth.min_substeps, accurate, break_away))
     # the floor of the file may still be too many (a count no build finishes)
     check_substeps(chosen, key="integration.min_substeps", mode=mode)
     return chosen
