@@ -603,7 +603,7 @@ def test_two_regime_step_agrees_with_cvodes_on_experiment_1(params, truth, exper
     """The 6th-order coarse steps outside the stick band keep the RK4 step's bounds
     against CVODES on the same replayed inputs (at the file's friction and without)."""
     if experiment1_replays["truth"].friction_factor == 2.0:
-        # measured 1.36e-8 m and 37 Pa at friction x2 (RK4: 4e-9 m): the coarse set's
+        # measured 1.27e-8 m and 35 Pa at friction x2 (RK4: 3.2e-9 m): the coarse set's
         # margins were tuned at the file's friction; stick-slide starts its coarse steps
         # further from the band (docs/simulator.md, "Integration")
         pytest.skip("two-regime holds the 1e-8 m bound at the file's friction and without")
@@ -619,7 +619,7 @@ def test_stick_slide_step_agrees_with_cvodes_on_experiment_1(params, truth, expe
     """The cheapest scheme (a third of rk4's instructions, ``make bench``) keeps the
     RK4 step's bounds against CVODES at friction x1, x2 and without friction.
 
-    Measured: x1 3.3e-9 m and 6.4 Pa (5 stick steps), x2 6.1e-9 m and 12.8 Pa
+    Measured: x1 3.3e-9 m and 6.4 Pa (5 stick steps), x2 6.1e-9 m and 12.9 Pa
     (10), no friction 4.8e-9 m and 12.9 Pa (6, the floor for the ringing oil
     column; 4 gave 2.6e-8 m and 68 Pa).
     """

@@ -78,7 +78,7 @@ COARSE_STEPS = 3
 #: 7.5e-9 m off CVODES, at 1.25 at most 3.7e-9 m (the integration study of docs/simulator.md).
 COARSE_VELOCITY_BANDS = 1.25
 #: stick-slide takes them from 2 bands: at 1.25 experiment 1 with twice the friction
-#: was 1.3e-8 m and 37 Pa off CVODES (two-regime the same), at 2 6.3e-9 m and 12.8 Pa.
+#: was 1.3e-8 m and 37 Pa off CVODES (two-regime the same), at 2 6.1e-9 m and 12.9 Pa.
 STICK_SLIDE_COARSE_BANDS = 2.0
 #: ... and the pressures this many flow-smoothing pressures below supply: the
 #: orifice's linear range near dp = 0 is stiff (E' c_v / (V sqrt(dp_s)), up to
