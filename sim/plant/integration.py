@@ -41,7 +41,8 @@ Schemes (:data:`SCHEMES`):
 Why these (measured on experiment 1 against CVODES; docs/simulator.md,
 "Integration"): the RK4 error comes from the stick band, not from the oil
 column; linearly implicit (Rosenbrock) and exponential schemes are no more
-accurate per operation there, and Dormand-Prince 5 at 3 steps leaves up to
+accurate per operation there (ROS34PW2 with the exact Jacobian: 1e-6 m off at 6
+steps per sample), and Dormand-Prince 5 at 3 steps leaves up to
 7.5e-9 m of its own outside it, where the 6th-order method stays below 1e-9 m.
 """
 from __future__ import annotations
