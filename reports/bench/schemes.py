@@ -39,18 +39,26 @@ def compare_schemes(setup, spec, modes, controller_dir: Path, build_dir: Path,
     results: dict[str, dict] = {}
     valgrind = harness_lib.valgrind_available()
     reference = None
+    built = {}
     for scheme in SCHEMES:
         plant = build_truth_plant(setup.truth.with_overrides(scheme=scheme))
         loop = CLoop.build(plant, controller_dir, build_dir / f"c_loop_{scheme}")
         arrays = loop.prepare(loop_inputs(setup, spec, setup.gains, modes))
         loop.run_arrays(arrays)
-        walls = []
-        for _ in range(repeats):
+        built[scheme] = (plant, loop, arrays)
+    # timed in turns, so a load change on this shared machine hits every scheme
+    # alike (one after the other, the ratios scattered 0.4-1.1x under load)
+    wall_lists: dict[str, list[float]] = {scheme: [] for scheme in SCHEMES}
+    for _ in range(repeats):
+        for scheme, (_, loop, arrays) in built.items():
             start = time.perf_counter()
             loop.run_arrays(arrays)
-            walls.append(time.perf_counter() - start)
+            wall_lists[scheme].append(time.perf_counter() - start)
+    for scheme, (plant, loop, arrays) in built.items():
+        walls = wall_lists[scheme]
         entry: dict = {"substeps": plant.truth.substeps, "samples": arrays.samples,
-                       "wall_seconds_median": float(np.median(walls))}
+                       "wall_seconds_median": float(np.median(walls)),
+                       "wall_seconds_min": min(walls)}
         if plant.pieces.stick_index is not None:
             entry["stick_substeps"] = plant.pieces.stick_substeps(plant.truth)
         if reference is None:
