@@ -27,27 +27,40 @@ Schemes (:data:`SCHEMES`):
   the working region (the same doubles where it holds, 60 % of the
   operations) and again with the full one if a stage leaves the region.
 
+* ``stick-slide`` -- ``two-regime`` with its coarse steps from
+  :data:`STICK_SLIDE_COARSE_BANDS` stick bands, and a third branch, tried
+  after the coarse one: while the piston sticks (|v| below
+  :data:`STICK_VELOCITY_FRACTION` of the band at every stage, every stage in
+  the working region below the coarse top pressure) RK4 with the region's
+  right-hand side at the stick steps of theta
+  (:func:`sim.plant.stiffness.stick_substeps_for`: the stick rate's stability,
+  5 for the shipped plant instead of 15). The stuck piston's velocity is
+  slaved to the forces, so its fast mode only needs to be damped. Break-aways
+  fall back to the region's RK4 at the plant's substeps.
+
 Why these (measured on experiment 1 against CVODES; docs/simulator.md,
 "Integration"): the RK4 error comes from the stick band, not from the oil
 column; linearly implicit (Rosenbrock) and exponential schemes are no more
-accurate per operation there, and Dormand-Prince 5 at 3 steps leaves up to
+accurate per operation there (ROS34PW2 with the exact Jacobian: 1e-6 m off at 6
+steps per sample), and Dormand-Prince 5 at 3 steps leaves up to
 7.5e-9 m of its own outside it, where the 6th-order method stays below 1e-9 m.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
 import numpy as np
-from scipy.linalg import expm
 
 from design.discretization import rk4_step
 
 from .equations import N_TRUTH, amplified_rhs_expr, valve_amplifier
 from .parameters import INTEGRATION_SCHEMES, TruthParams
 from .runtime import Registry, parametric_truth
+from .stiffness import oil_column_rate_of, stick_rate_of, stick_substeps_for
 
 SCHEMES = INTEGRATION_SCHEMES
 
@@ -65,10 +78,18 @@ COARSE_STEPS = 3
 #: (15/8 v_eps each) at every stage: at 1.0 one noise seed of experiment 1 was
 #: 7.5e-9 m off CVODES, at 1.25 at most 3.7e-9 m (the integration study of docs/simulator.md).
 COARSE_VELOCITY_BANDS = 1.25
+#: stick-slide takes them from 2 bands: at 1.25 experiment 1 with twice the friction
+#: was 1.3e-8 m and 37 Pa off CVODES (two-regime the same), at 2 6.1e-9 m and 12.9 Pa.
+STICK_SLIDE_COARSE_BANDS = 2.0
 #: ... and the pressures this many flow-smoothing pressures below supply: the
 #: orifice's linear range near dp = 0 is stiff (E' c_v / (V sqrt(dp_s)), up to
 #: 8.8e3 1/s at full opening), where a 333 us explicit step is not accurate.
 COARSE_SUPPLY_MARGIN = 10.0
+#: stick-slide: the stick steps are taken only while |v| stays below this share of
+#: the stick band (15/8 v_eps) at every stage, away from the band's edge where the
+#: friction's slope falls from F_s/v_eps to 0 (break-away): measured on
+#: experiment 1, 68 % of its samples (docs/simulator.md, "Integration").
+STICK_VELOCITY_FRACTION = 0.5
 #: Times (in coarse steps h) at which the exact spool and load are needed: the
 #: stage nodes and the step's end, and the half steps of the start check.
 _SPOOL_TIMES = tuple(sorted({c for c in COARSE_C if c > 0}
@@ -90,13 +111,35 @@ def _spool_transition(registry: Registry, truth: TruthParams) -> list[list[ca.SX
         def compute(env) -> float:
             if index == 4:
                 return math.exp(-t * h / lag_time) if lag_time > 0 else 0.0
-            w = env["plant.valve_natural_frequency"]
-            zeta = env["plant.valve_damping_ratio"]
-            phi = expm(np.array([[0.0, 1.0], [-w * w, -2.0 * zeta * w]]) * (t * h))
-            return float(phi.ravel()[index])
+            return spool_transition_matrix(env["plant.valve_natural_frequency"],
+                                           env["plant.valve_damping_ratio"], t * h)[index]
         return registry.add(f"spool_transition[{t!r}][{index}]", compute)
 
     return [[entry(t, i) for i in range(5)] for t in _SPOOL_TIMES]
+
+
+@functools.lru_cache(maxsize=256)
+def spool_transition_matrix(omega: float, zeta: float, t: float) -> tuple[float, ...]:
+    """``expm([[0, 1], [-w^2, -2 zeta w]] t)`` row-major, in closed form [-, s, 1/s^2, -].
+
+    The spool's deviation from a held input over ``t`` seconds. Closed form
+    instead of ``scipy.linalg.expm``: a campaign computes theta per run, and
+    the Pade approximant of 32 matrices took longer than the run's C loop
+    (tests/test_truth_plant.py checks it against expm).
+    """
+    a = zeta * omega
+    decay = math.exp(-a * t)
+    square = omega * omega * (1.0 - zeta * zeta)         # damped frequency squared
+    if square > 0.0:
+        damped = math.sqrt(square)
+        even, odd = math.cos(damped * t), math.sin(damped * t) / damped
+    elif square < 0.0:
+        damped = math.sqrt(-square)
+        even, odd = math.cosh(damped * t), math.sinh(damped * t) / damped
+    else:
+        even, odd = 1.0, t
+    return (decay * (even + a * odd), decay * odd, -decay * omega * omega * odd,
+            decay * (even - a * odd))
 
 
 def clamp_state(truth: TruthParams, x, f_load_ref):
@@ -118,8 +161,13 @@ class StepPieces:
     rk4_substep : casadi.Function
         ``truth_rk4_substep(x, u_valve, F_load_ref, theta, h) -> x_next``.
     region_substep, coarse_start, coarse_sample : casadi.Function or None
-        two-regime only: ``(x, u_valve, F_load_ref, theta, h) -> (x_next, ok)``,
+        two-regime and stick-slide: ``(x, u_valve, F_load_ref, theta, h) -> (x_next, ok)``,
         ``(x, u_valve, F_load_ref, theta) -> ok`` and ``-> (x_next, ok)``.
+    stick_substep : casadi.Function or None
+        stick-slide only: ``(x, u_valve, F_load_ref, theta, h) -> (x_next, ok)``, the
+        region's RK4 substep, ok while every stage is in the working region below
+        the coarse set's top pressure and sticks (|v| below
+        :data:`STICK_VELOCITY_FRACTION` of the band).
     """
 
     scheme: str
@@ -129,6 +177,9 @@ class StepPieces:
     region_substep: ca.Function | None = None
     coarse_start: ca.Function | None = None
     coarse_sample: ca.Function | None = None
+    stick_substep: ca.Function | None = None
+    #: stick-slide: the entry of theta holding the stick steps per sample
+    stick_index: int | None = None
 
     @property
     def theta_size(self) -> int:
@@ -142,7 +193,14 @@ class StepPieces:
     def functions(self) -> list[ca.Function]:
         """Every piece, in the order the C loop declares them."""
         return [f for f in (self.start, self.rk4_substep, self.region_substep,
-                            self.coarse_start, self.coarse_sample) if f is not None]
+                            self.coarse_start, self.coarse_sample, self.stick_substep)
+                if f is not None]
+
+    def stick_substeps(self, truth: TruthParams) -> int:
+        """stick-slide: RK4 steps per sample while the piston sticks (from theta)."""
+        if self.stick_index is None:
+            raise ValueError(f"the {self.scheme} scheme has no stick steps")
+        return int(self.theta(truth)[self.stick_index])
 
 
 class _Envelope:
@@ -194,9 +252,9 @@ def _spool_and_load(transition, x, u_valve, f_ref, time_index: int):
     return spool, spool_rate, load
 
 
-def _coarse_limits(truth: TruthParams):
+def _coarse_limits(truth: TruthParams, bands: float = COARSE_VELOCITY_BANDS):
     """(top pressure, least |v|) of the coarse set, from a (parametric) truth."""
-    band = 15.0 / 8.0 * truth.smoothing_velocity * COARSE_VELOCITY_BANDS
+    band = 15.0 / 8.0 * truth.smoothing_velocity * bands
     top = ca.fmin(truth.relief_cracking_pressure,
                   truth.plant.supply_pressure
                   - COARSE_SUPPLY_MARGIN * truth.flow_smoothing_pressure)
@@ -248,7 +306,8 @@ def build_pieces(truth: TruthParams, scheme: str) -> StepPieces:
     x_fine = clamp_state(truth, x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), f_ref)
     fine_ok = envelope.inside(sym)
 
-    top, band = _coarse_limits(sym)
+    top, band = _coarse_limits(sym, STICK_SLIDE_COARSE_BANDS if scheme == "stick-slide"
+                               else COARSE_VELOCITY_BANDS)
     transition = _spool_transition(registry, truth)
     # start: in the coarse set, and the spool (exact, known for the whole sample) on
     # one side of 0 inside its limit at the coarse steps' ends and midpoints
@@ -259,7 +318,23 @@ def build_pieces(truth: TruthParams, scheme: str) -> StepPieces:
     start_ok = ca.logic_and(spool.inside(sym, max_pressure=top), ca.fabs(x[1]) > band)
     x_coarse, coarse_ok = _coarse_sample(sym, region, transition, x, u_valve, f_ref, top,
                                          band)
+    stick: dict[str, Any] = {}
+    if scheme == "stick-slide":
+        # the same substep with its velocity checked: below a share of the stick band
+        # at the start, every stage and the end (and below the coarse top pressure)
+        slow = 15.0 / 8.0 * sym.smoothing_velocity * STICK_VELOCITY_FRACTION
+        fastest = ca.fabs(x[1])
+        for y in (y2, y3, y4, x_fine):
+            fastest = ca.fmax(fastest, ca.fabs(y[1]))
+        envelope.add(x_fine)
+        stick_ok = ca.logic_and(envelope.inside(sym, max_pressure=top), fastest < slow)
+        stick["stick_index"] = registry.size
+        registry.add("stick_substeps", _stick_substeps_entry(truth))
     theta = registry.theta()
+    if stick:
+        stick["stick_substep"] = ca.Function(
+            "truth_stick_substep", [x, u_valve, f_ref, theta, h], [x_fine, stick_ok], names_in,
+            ["x_next", "ok"])
     return StepPieces(
         scheme, registry, start,
         ca.Function("truth_rk4_substep", [x, u_valve, f_ref, theta, h], [rk4_next],
@@ -269,7 +344,27 @@ def build_pieces(truth: TruthParams, scheme: str) -> StepPieces:
         ca.Function("truth_coarse_start", [x, u_valve, f_ref, theta], [start_ok],
                     names_in[:4], ["ok"]),
         ca.Function("truth_coarse_sample", [x, u_valve, f_ref, theta], [x_coarse, coarse_ok],
-                    names_in[:4], ["x_next", "ok"]))
+                    names_in[:4], ["x_next", "ok"]), **stick)
+
+
+def _stick_substeps_entry(truth: TruthParams):
+    """theta's entry of the stick steps per sample: a function of the run-time leaves.
+
+    :func:`sim.plant.stiffness.stick_substeps` of the friction's stick rate, so a
+    campaign's plant with more friction takes more stick steps in the same build.
+    """
+    sample_time, design = truth.sample_time, truth.design
+    share = (1.0 - STICK_VELOCITY_FRACTION ** 2) ** 2     # sigma'(s w) / sigma'(0)
+
+    def compute(env) -> float:
+        rate = stick_rate_of(env["plant.friction_viscous"], env["plant.friction_coulomb"],
+                             env["truth.static_to_coulomb_ratio"],
+                             env["truth.smoothing_velocity"], env["plant.moving_mass"])
+        oil = oil_column_rate_of(env["plant.bulk_modulus"], design.piston_area,
+                                 design.area_ratio, design.stroke, env["plant.dead_volume_a"],
+                                 env["plant.dead_volume_b"], env["plant.moving_mass"])
+        return float(stick_substeps_for(sample_time, rate, oil, share))
+    return compute
 
 
 def _coarse_sample(sym, rhs, transition, x0, u_valve, f_ref, top, band):
@@ -348,6 +443,8 @@ def sample_function(pieces: StepPieces, truth: TruthParams) -> ca.Function:
     x_fine, ok_fine = fine_fn(X, U, F)
     rk4_region = ca.Function("truth_region_or_full", [X, U, F],
                              [accept_fine(ok_fine, X, U, F, x_fine)])
+    if pieces.scheme == "stick-slide":
+        rk4_region = _stick_or(pieces, truth, theta, rk4_region, keep)
     x_coarse, ok_coarse = coarse_fn(X, U, F)
     fall_back = ca.Function("fall_back", [X, U, F, XN], [rk4_region(X, U, F)])
     accept_coarse = ca.Function.conditional("accept_coarse", [fall_back], keep)
@@ -357,6 +454,29 @@ def sample_function(pieces: StepPieces, truth: TruthParams) -> ca.Function:
     return ca.Function("truth_plant_step", [X, U, F], [choose(starts_fn(X, U, F), X, U, F)],
                        *names)
 
+
+
+def _stick_or(pieces: StepPieces, truth: TruthParams, theta, otherwise: ca.Function,
+              keep: ca.Function) -> ca.Function:
+    """``(x, u, F_load_ref) -> x_next``: the stick steps if every one stays stuck, else
+    ``otherwise`` (the C loop's order: after the coarse attempt, before the region RK4)."""
+    if pieces.stick_substep is None:
+        raise ValueError(f"the {pieces.scheme} pieces lack the stick substep")
+    X, U, F = ca.MX.sym("x_truth", N_TRUTH), ca.MX.sym("u"), ca.MX.sym("F_load_ref")
+    XN = ca.MX.sym("x_candidate", N_TRUTH)
+    count = pieces.stick_substeps(truth)
+    h = ca.MX(truth.sample_time / count)      # as the C: duration / (double) stick
+    state, u_valve = pieces.start(X, U, F)
+    ok = ca.MX(1)
+    for _ in range(count):
+        state, step_ok = pieces.stick_substep(state, u_valve, F, theta, h)
+        ok = ca.logic_and(ok, step_ok)
+    stick_fn = ca.Function("truth_stick", [X, U, F], [state, ok])
+    other = ca.Function("not_stuck", [X, U, F, XN], [otherwise(X, U, F)])
+    accept = ca.Function.conditional("accept_stick", [other], keep)
+    x_stick, ok_stick = stick_fn(X, U, F)
+    return ca.Function("truth_stick_or_region", [X, U, F],
+                       [accept(ok_stick, X, U, F, x_stick)])
 
 
 def composed_step(pieces: StepPieces, truth: TruthParams) -> ca.Function:

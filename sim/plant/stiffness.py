@@ -28,7 +28,12 @@ effects act together:
 The check is an upper bound over these states, not an estimate along one
 trajectory: the piston may never visit some of the combinations.
 
-The same mode bounds the substeps from above. More substeps make the plant
+The stick band's rate ``r = (nu + F_s / v_eps) / m_k`` (:func:`stick_rate`)
+sets the stick-slide scheme's steps while the piston sticks
+(:func:`stick_substeps_for`), where only stability is needed: it bounds the
+stuck piston's eigenvalues.
+
+The same stiffest mode bounds the substeps from above. More substeps make the plant
 more accurate only while the integration error is something the controller
 could see; it sees the plant through the ADC. RK4's local error on a mode
 is ``|exp(z) - R(z)| ~ |z|^5 / 120`` relative (``z = h lambda``), so over one
@@ -78,6 +83,20 @@ ACCURATE_STEP_EIGENVALUE = 1.2
 #: x2: 0.73 -> 8.9 Pa, 0.84 -> 19.1 Pa), falling with its 4th power, and
 #: reaches the tests' 20 Pa near 0.85: 0.75 keeps it near 12 Pa.
 STICK_STEP_EIGENVALUE = 0.75
+#: stick-slide's stick steps: h * stick rate at most this (RK4 is stable to 2.785 and
+#: still damps the mode 2.4x per step at 2.2, R(-2.2) = 0.42; the stuck piston's
+#: velocity is slaved to the forces, so this mode barely moves and only needs to be
+#: damped). Experiment 1 at friction x1 against CVODES: 6 steps (h * rate = 1.76)
+#: 2.8e-9 m and 6.1 Pa, 5 (2.11) 3.3e-9 m and 6.4 Pa (tests/test_truth_plant.py).
+STICK_STABLE_STEP_EIGENVALUE = 2.2
+#: ... and at least this many (h = 167 us), for what the stick rate does not see:
+#: without friction experiment 1 was 2.6e-8 m and 68 Pa off CVODES at 4, 4.8e-9 m
+#: and 12.9 Pa at 6 (tests/test_truth_plant.py; the shipped friction needs 6 anyway).
+STICK_MIN_SUBSTEPS = 6
+#: ... and this many where the friction damps the oil column beyond critical
+#: (h = 200 us for the spool, 500 rad/s, and the pressures): at half the friction 3
+#: steps (its stick rate's count) were 1.2e-8 m off CVODES on experiment 1.
+STICK_OVERDAMPED_MIN_SUBSTEPS = 5
 #: First contact, as a share of the deepest static penetration (inside the
 #: contact, where the Hunt-Crossley force is differentiable).
 TOUCH_FRACTION = 1e-3
@@ -161,6 +180,57 @@ def stick_mode(truth: TruthParams) -> float:
     return float(np.abs(np.linalg.eigvals(block)).max())
 
 
+def stick_rate_of(viscous: float, coulomb: float, static_ratio: float,
+                  smoothing_velocity: float, mass: float) -> float:
+    """The stick band's rate ``(nu + F_s / v_eps) / m_k`` [1/s] (``F_s = ratio F_c``).
+
+    ``-d accel / d v`` at rest: the friction's slope in the stick band over the
+    moving mass; the stuck piston's eigenvalue is at most this in magnitude (the
+    oil columns' stiffness k pulls the fast root of ``m s^2 + c s + k`` below c/m).
+    """
+    return (viscous + coulomb * static_ratio / smoothing_velocity) / mass
+
+
+def stick_rate(truth: TruthParams) -> float:
+    """:func:`stick_rate_of` of a numeric ``truth`` (with its mismatch) [1/s]."""
+    plant = truth.plant
+    return stick_rate_of(plant.friction_viscous, plant.friction_coulomb,
+                         truth.static_to_coulomb_ratio, truth.smoothing_velocity,
+                         plant.moving_mass)
+
+
+def oil_column_rate_of(bulk_modulus: float, area: float, ratio: float, stroke: float,
+                       dead_a: float, dead_b: float, mass: float) -> float:
+    """The oil column's natural frequency [rad/s], at the stiffer end of the stroke.
+
+    ``sqrt(E' A^2 (1/V_A + alpha^2/V_B) / m_k)`` with the chamber volumes of
+    :func:`design.model.chamber_volume_a` and ``_b`` at x_p = 0 and at the stroke.
+    """
+    def column(x_p: float) -> float:
+        volume_a = dead_a + area * x_p
+        volume_b = dead_b + ratio * area * (stroke - x_p)
+        return bulk_modulus * area * area * (1 / volume_a + ratio * ratio / volume_b) / mass
+    return math.sqrt(max(column(0.0), column(stroke)))
+
+
+def stick_substeps_for(sample_time: float, rate: float, oil_rate: float,
+                       band_slope_share: float) -> int:
+    """stick-slide's RK4 steps per sample while the piston sticks.
+
+    ``ceil(tau rate / STICK_STABLE_STEP_EIGENVALUE)`` (the stuck piston's fast mode
+    needs stability only), at least :data:`STICK_OVERDAMPED_MIN_SUBSTEPS` where
+    the friction damps the oil column beyond critical even at the stick
+    branch's edge (``band_slope_share * rate > 2 oil_rate``, ``band_slope_share``
+    the friction's slope there over its slope at rest: the stuck piston has no
+    oscillation to resolve), else at least :data:`STICK_MIN_SUBSTEPS` (little or
+    no friction: the oil column rings).
+    """
+    stable = math.ceil(sample_time * rate / STICK_STABLE_STEP_EIGENVALUE)
+    if band_slope_share * rate > 2.0 * oil_rate:
+        return max(STICK_OVERDAMPED_MIN_SUBSTEPS, stable)
+    return max(STICK_MIN_SUBSTEPS, stable)
+
+
 def most_substeps(truth: TruthParams, mode: StiffestMode | None = None) -> int:
     """Most substeps that can still change a sensor reading (module docstring).
 
@@ -189,7 +259,8 @@ def required_substeps(truth: TruthParams, mode: StiffestMode | None = None,
     return max(1, math.ceil(truth.sample_time * mode.magnitude / limit))
 
 
-def check_substeps(truth: TruthParams, key: str = "integration.substeps") -> None:
+def check_substeps(truth: TruthParams, key: str = "integration.substeps",
+                   mode: StiffestMode | None = None) -> None:
     """Raise :class:`ParameterError` unless ``truth.substeps`` resolves the stiffest mode.
 
     The substep must satisfy ``h |lambda| <= MAX_STEP_EIGENVALUE`` for every
@@ -203,7 +274,7 @@ def check_substeps(truth: TruthParams, key: str = "integration.substeps") -> Non
     """
     if truth.substeps is None:
         raise ValueError("check_substeps needs an explicit count (resolve_substeps chooses one)")
-    mode = stiffest_mode(truth)
+    mode = stiffest_mode(truth) if mode is None else mode
     if not math.isfinite(mode.magnitude):
         raise ParameterError(
             f"{truth.source}: the plant's stiffest mode is not finite ({mode.describe()}): "
@@ -241,9 +312,10 @@ def resolve_substeps(truth: TruthParams) -> TruthParams:
     if truth.substeps is not None:
         check_substeps(truth)
         return truth
-    accurate = required_substeps(truth, limit=ACCURATE_STEP_EIGENVALUE)
+    mode = stiffest_mode(truth)             # once: a campaign resolves every run's plant
+    accurate = required_substeps(truth, mode, limit=ACCURATE_STEP_EIGENVALUE)
     break_away = math.ceil(truth.sample_time * stick_mode(truth) / STICK_STEP_EIGENVALUE)
     chosen = replace(truth, substeps=max(truth.min_substeps, accurate, break_away))
     # the floor of the file may still be too many (a count no build finishes)
-    check_substeps(chosen, key="integration.min_substeps")
+    check_substeps(chosen, key="integration.min_substeps", mode=mode)
     return chosen
