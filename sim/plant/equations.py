@@ -157,8 +157,8 @@ def amplified_rhs_expr(truth: TruthParams, x, u_valve, f_load_ref, shutoff_openi
     (piston between the stops, both pressures between the air-release and
     the relief cracking pressure): there the end-stop force and the relief
     flows are exact zeros and the cavitation guard's factor is exactly 1, so
-    dropping them leaves the same doubles at about 60 % of the operations
-    (tests/test_truth_integration.py). Only valid where the caller has
+    dropping them leaves the same doubles at 69 % of the instructions (115
+    against 167 on the bench; tests/test_truth_integration.py). Only valid where the caller has
     checked the region (sim/plant/integration.py).
     """
     plant = truth.plant

@@ -24,8 +24,8 @@ Schemes (:data:`SCHEMES`):
   stage: the friction's stick slope, 1.06e4 1/s, is what limits RK4) and the
   spool on one side of zero inside its travel limit (the metering opening's
   kinks). Outside it, the RK4 substeps first run with the right-hand side of
-  the working region (the same doubles where it holds, 60 % of the
-  operations) and again with the full one if a stage leaves the region.
+  the working region (the same doubles where it holds, 69 % of the
+  instructions of the right-hand side) and again with the full one if a stage leaves the region.
 
 * ``stick-slide`` -- ``two-regime`` with its coarse steps from
   :data:`STICK_SLIDE_COARSE_BANDS` stick bands, and a third branch, tried
