@@ -34,7 +34,7 @@ def _butcher_solve(f, y0, t_end, steps):
         for i in range(7):
             stage = y + h * sum(a[i][j] * k[j] for j in range(i))
             k.append(f(t + COARSE_C[i] * h, stage))
-        y = y + h * sum(bi * ki for bi, ki in zip(COARSE_B, k))
+        y = y + h * sum(bi * ki for bi, ki in zip(COARSE_B, k, strict=True))
         t += h
     return y
 
@@ -48,7 +48,7 @@ def test_the_method_converges_with_order_6_on_a_nonlinear_problem():
 
     exact = _butcher_solve(f, [1.0, 0.0], 2.0, 4096)
     errors = [np.abs(_butcher_solve(f, [1.0, 0.0], 2.0, n) - exact).max() for n in (16, 32, 64)]
-    for coarse, fine in zip(errors, errors[1:]):
+    for coarse, fine in zip(errors, errors[1:], strict=False):
         assert 48 < coarse / fine < 80, errors
 
 
