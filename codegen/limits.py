@@ -44,6 +44,17 @@ NOISE_SIGMAS = 6.0
 #: drifting by 1 bar/s is seen within seconds, short enough that a model error
 #: within the tolerances never adds up to a threshold.
 MONITOR_WINDOW = 0.2
+#: The chamber-sum balance (both chambers' oil together: the internal leakage
+#: cancels) is also summed over this longer window [s], for a slow pressure
+#: drift: the drift's compression grows with the window while the noise floor
+#: does not and the model's tolerances grow only with the flow actually
+#: passed, so at rest the drift outgrows them; a move's tolerances (hundreds of
+#: times a drift's compression) fade from the sum within a second of rest.
+DRIFT_WINDOW = 0.5
+#: The long sum is updated once per block of DRIFT_WINDOW / DRIFT_BLOCKS
+#: (31 samples at 1 kHz) from the short sums, so it costs the wrapper about one
+#: accumulation per sample (docs/safety.md, "The chamber-sum drift check").
+DRIFT_BLOCKS = 8
 #: The valve's bandwidth is taken as known within this factor either way (a
 #: data sheet's -90 deg point is typical, not guaranteed): the spool's lag
 #: 2 zeta / omega is known to within (factor - 1) of itself.
@@ -120,6 +131,28 @@ class SafetyLimits:
         The largest threshold the mass balances reach from any state the
         accepted readings lead to [m]; a larger one means the monitor's
         memory was corrupted (MEMORY).
+    drift_samples : int
+        Monitor samples per block of the long chamber-sum balance (>= 1).
+    drift_leak : float
+        Its factor per block, 1 - drift_samples tau / DRIFT_WINDOW [-].
+    drift_carry : float
+        drift_leak - leak^drift_samples [-]: the long sum is built from the
+        short sums (:func:`design.monitor.drift_sums`), sample k of block j
+        (j blocks back, m samples before its block's end) weighted
+        ``drift_leak^j leak^m``.
+    drift_noise_position, drift_noise_pressure : float
+        NOISE_SIGMAS kappa (1 - alpha) times the position reading's RMS [m]
+        and NOISE_SIGMAS kappa times the pressure reading's [Pa]: the long
+        sum's noise floor, kappa = :func:`drift_noise_gain`.
+    lag_within, lag_boundary : float
+        lag_tolerance times the relative weight steps of the long sum inside
+        a block, (1 - leak) / leak, and at a block's start,
+        1 - leak^(N-1) / drift_leak (summation by parts of a lag error).
+    edge_scale : float
+        max(1, alpha) [-]: the wrapper adds |f_A| + |f_B| per sample (fewer
+        instructions), times this an upper bound of |f_A| + alpha |f_B|.
+    drift_bound_max : float
+        The largest long-sum threshold valid memory gives [m] (MEMORY above).
     """
 
     position_min: float
@@ -163,6 +196,15 @@ class SafetyLimits:
     compliance_b0: float
     compliance_x: float
     balance_bound_max: float
+    drift_samples: int
+    drift_leak: float
+    drift_carry: float
+    drift_noise_position: float
+    drift_noise_pressure: float
+    lag_within: float
+    lag_boundary: float
+    edge_scale: float
+    drift_bound_max: float
 
 
 def max_speed(p: Params) -> float:
@@ -187,6 +229,39 @@ def _balance_bound_max(p: Params, pressure_min: float, pressure_max: float, nois
                   + p.bulk_modulus_tolerance * compression * sums + lag * 2.0 * flow)
 
 
+def drift_noise_gain(leak: float, drift_leak: float, samples: int) -> float:
+    """kappa [-]: RMS of the long sum's noise over the RMS of one reading.
+
+    A reading's noise n enters the sum through its differences, sum_k w_k
+    (n_k - n_(k-1)) = w_n n_n + sum_k n_k (w_k - w_(k+1)): weight 1 on the
+    newest reading and the weight steps on the older ones. Inside a block the
+    steps are w (1 - leak), between blocks drift_leak - leak^(N-1) times the
+    block's weight; summed in closed form (independent readings).
+    """
+    n = samples
+    within = (1.0 - leak) ** 2 * (1.0 - leak ** (2 * (n - 1))) / (1.0 - leak * leak)
+    boundary = (drift_leak - leak ** (n - 1)) ** 2
+    return math.sqrt(1.0 + (within + boundary) / (1.0 - drift_leak * drift_leak))
+
+
+def _drift_bound_max(p: Params, pressure_min: float, pressure_max: float, kappa: float,
+                     leak: float, drift_leak: float, samples: int, lag: float) -> float:
+    """The largest long-sum threshold valid readings can produce [m] (see SafetyLimits)."""
+    drop = (pressure_max - pressure_min) + (p.supply_pressure - p.tank_pressure)
+    gain = p.sample_time * p.flow_coefficient / p.piston_area
+    flow = 2.0 * gain * SPOOL_MODEL_LIMIT * math.sqrt(drop) * max(1.0, 1.0 / p.area_ratio,
+                                                                  p.area_ratio)
+    span = p.stroke + 2.0 * p.position_overtravel
+    compliance = (p.dead_volume_a / p.piston_area + p.dead_volume_b / p.piston_area
+                  + 2.0 * span) / p.bulk_modulus                 # g_A + alpha g_B
+    sums = samples / (1.0 - drift_leak)                          # sum of the weights
+    steps = (1.0 - leak) / leak + max(0.0, 1.0 - leak ** (samples - 1) / drift_leak)
+    floor = NOISE_SIGMAS * kappa * (p.position_noise_rms + p.pressure_noise_rms * compliance)
+    return 2.0 * (floor + ((1.0 + EDGE_TOLERANCE_SHARE) * p.flow_tolerance * flow
+                           + p.bulk_modulus_tolerance * compliance * (pressure_max - pressure_min))
+                  * sums + lag * flow * (1.0 + steps * sums))
+
+
 def safety_limits(params: Params) -> SafetyLimits:
     """The guards' bounds for ``params`` (see :class:`SafetyLimits`)."""
     p = params
@@ -204,6 +279,9 @@ def safety_limits(params: Params) -> SafetyLimits:
     leak = 1.0 - p.sample_time / MONITOR_WINDOW
     lag = (VALVE_BANDWIDTH_FACTOR - 1.0) * spool_lag / p.sample_time
     a_d, b_d = spool_lag_discrete(p)
+    drift_samples = max(1, int(round(DRIFT_WINDOW / (DRIFT_BLOCKS * p.sample_time))))
+    drift_leak = max(0.0, 1.0 - drift_samples * p.sample_time / DRIFT_WINDOW)
+    kappa = drift_noise_gain(leak, drift_leak, drift_samples)
     return SafetyLimits(
         position_min=rail_low + band, position_max=rail_high - band,
         pressure_min=pressure_min, pressure_max=pressure_max,
@@ -227,7 +305,16 @@ def safety_limits(params: Params) -> SafetyLimits:
         compliance_b0=p.dead_volume_b / (p.bulk_modulus * p.area_ratio * p.piston_area),
         compliance_x=1.0 / p.bulk_modulus,
         balance_bound_max=_balance_bound_max(p, pressure_min, pressure_max, noise_position,
-                                             noise_pressure, leak, lag))
+                                             noise_pressure, leak, lag),
+        drift_samples=drift_samples, drift_leak=drift_leak,
+        drift_carry=drift_leak - leak ** drift_samples,
+        drift_noise_position=NOISE_SIGMAS * kappa * (1.0 - p.area_ratio) * p.position_noise_rms,
+        drift_noise_pressure=NOISE_SIGMAS * kappa * p.pressure_noise_rms,
+        lag_within=lag * (1.0 - leak) / leak,
+        lag_boundary=lag * max(0.0, 1.0 - leak ** (drift_samples - 1) / drift_leak),
+        edge_scale=max(1.0, p.area_ratio),
+        drift_bound_max=_drift_bound_max(p, pressure_min, pressure_max, kappa, leak, drift_leak,
+                                         drift_samples, lag))
 
 
 def state_bounds(limits: SafetyLimits) -> dict[str, tuple[float, float]]:

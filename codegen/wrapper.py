@@ -127,6 +127,14 @@ CONTROLLER_FIELDS = (
     ("flow_sum_B", "real", "mass balance B: flow part, leaky sum [m]"),
     ("compression_A", "real", "mass balance A: compression part, leaky sum [m]"),
     ("compression_B", "real", "mass balance B: compression part, leaky sum [m]"),
+    ("drift_count", "uint32", "chamber-sum balance: monitor samples in this block"),
+    ("drift_abs", "real", "... |f_A| + |f_B| summed over this block [m]"),
+    ("drift_r", "real", "... long sum of e_A + alpha e_B less the short sums' part [m]"),
+    ("drift_f", "real", "... the same of f_A + alpha f_B [m]"),
+    ("drift_c_A", "real", "... the same of c_A [m]"),
+    ("drift_c_B", "real", "... the same of c_B [m]"),
+    ("drift_edge", "real", "... long sum of |f_A| + alpha |f_B| [m]"),
+    ("drift_flow", "real", "... long sum of f_A + alpha f_B at the blocks' ends [m]"),
 )
 
 

@@ -162,7 +162,8 @@ def declarations(layouts: StructLayouts, params: Params, precision: str) -> tupl
     memory += [Variable("law", LAW_BLOCK, "one controller sample"),
                Variable("initial", INITIAL_STATE_BLOCK, "the start-up state")]
     temps = [Variable(n, t) for n, t in (
-        ("faults", "DWORD"), ("balance_faults", "DWORD"), ("elapsed", "UDINT"),
+        ("faults", "DWORD"), ("balance_faults", "DWORD"), ("drift_faults", "DWORD"),
+        ("elapsed", "UDINT"),
         *((n, "BOOL") for n in ("reference_ok", "limited", "bridge", "x_ok", "a_ok", "b_ok")),
         *((n, real) for n in TEMP_REALS))]
     return (("VAR_INPUT", tuple(inputs)), ("VAR_OUTPUT", tuple(outputs)),
@@ -174,10 +175,13 @@ def declarations(layouts: StructLayouts, params: Params, precision: str) -> tupl
 TEMP_REALS = ("force", "z2", "bookkeeping", "stop", "ref_x", "ref_v", "ref_a", "m_x_p", "m_p_A",
               "m_p_B", "spool_0", "rate_0", "spool_new", "opening", "change", "mean_A",
               "mean_B", "g_A", "g_B", "dx", "c_A", "c_B", "drop_A", "drop_B", "root_A",
-              "root_B", "f_A", "f_B", "e_A", "e_B", "floor_A", "floor_B", "bound_A", "bound_B")
+              "root_B", "f_A", "f_B", "e_A", "e_B", "floor_A", "floor_B", "bound_A", "bound_B",
+              "sum_r", "sum_f", "long_r", "long_f", "long_c_A", "long_c_B", "drift_flow_now",
+              "drift_compliance", "drift_lag", "drift_bound")
 #: hydrosmc_monitor_reset's sums, zeroed with the spool model.
 MONITOR_SUMS = ("spool", "spool_rate", "balance_A", "balance_B", "flow_sum_A", "flow_sum_B",
-                "compression_A", "compression_B")
+                "compression_A", "compression_B", "drift_abs", "drift_r", "drift_f", "drift_c_A",
+                "drift_c_B", "drift_edge", "drift_flow")
 
 
 def _params_bad(prefix: str, precision: str) -> str:
@@ -198,7 +202,8 @@ def _indent(lines: Sequence[str], spaces: int) -> str:
 def _reset_monitor(x_p: str, p_A: str, p_B: str, zero: str, spaces: int) -> str:
     """hydrosmc_monitor_reset: the given readings become the last ones, the sums zero."""
     return _indent([f"last_x_p := {x_p};", f"last_p_A := {p_A};", f"last_p_B := {p_B};",
-                    *(f"{n} := {zero};" for n in MONITOR_SUMS)], spaces)
+                    *(f"{n} := {zero};" for n in MONITOR_SUMS[:8]), "drift_count := 0;",
+                    *(f"{n} := {zero};" for n in MONITOR_SUMS[8:])], spaces)
 
 
 def _block(text: str, spaces: int) -> str:
@@ -238,7 +243,8 @@ def body(layouts: StructLayouts, precision: str) -> tuple[str, ...]:
              "IF latched = 0 THEN", "  status := status OR STATUS_RECOVERING;", "END_IF;",
              "code := ERR_FAULT;", "RETURN;"]
     monitor = Template(MONITOR_TEMPLATE.read_text(encoding="utf-8")).substitute(
-        zero=zero, half=half, reset_monitor=_reset_monitor("m_x_p", "m_p_A", "m_p_B", zero, 2))
+        zero=zero, half=half, reset_monitor=_reset_monitor("m_x_p", "m_p_A", "m_p_B", zero, 2),
+        reset_monitor_drift=_reset_monitor("m_x_p", "m_p_A", "m_p_B", zero, 4))
     text = Template(TEMPLATE.read_text(encoding="utf-8")).substitute(
         zero=zero, one=one, two=two, half=half, params_bad=_params_bad("", precision),
         copy_params=_indent([f"p_{n} := {n};" for n in GAIN_NAMES], 4),

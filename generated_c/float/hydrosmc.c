@@ -98,8 +98,8 @@ void hydrosmc_default_params(hydrosmc_params *params) {
 /* ------------------------------------------------------------ detection
  * (rendered into hydrosmc.c from codegen/templates/hydrosmc_monitor.c.in)
  * Model-based checks of every sample: the readings' electrical range, the
- * cycle counter, the reference, the observer's one-sample prediction and the
- * mass balance of each chamber. Derivations: docs/safety.md. */
+ * cycle counter, the reference, the observer's one-sample prediction, the
+ * mass balance of each chamber and, over a longer window, of both together. Derivations: docs/safety.md. */
 
 /* 1 if lo <= value <= hi (false for NaN). */
 static int hydrosmc_within(hydrosmc_real value, hydrosmc_real lo, hydrosmc_real hi) {
@@ -257,6 +257,67 @@ static void hydrosmc_monitor_reset(hydrosmc_controller *ctl, hydrosmc_real x_p,
   ctl->flow_sum_B = HYDROSMC_ZERO;
   ctl->compression_A = HYDROSMC_ZERO;
   ctl->compression_B = HYDROSMC_ZERO;
+  ctl->drift_count = 0u;
+  ctl->drift_abs = HYDROSMC_ZERO;
+  ctl->drift_r = HYDROSMC_ZERO;
+  ctl->drift_f = HYDROSMC_ZERO;
+  ctl->drift_c_A = HYDROSMC_ZERO;
+  ctl->drift_c_B = HYDROSMC_ZERO;
+  ctl->drift_edge = HYDROSMC_ZERO;
+  ctl->drift_flow = HYDROSMC_ZERO;
+}
+
+/* The long chamber-sum balance, once per block of HYDROSMC_DRIFT_SAMPLES
+ * monitor samples (docs/safety.md, "The chamber-sum drift check"). Both
+ * chambers' balances together, e_A + alpha e_B in metres of chamber A's
+ * travel (the internal leakage A -> B cancels), summed over the long window
+ * from the short sums: the long sum is drift_* + the short sum now, and
+ * drift_* carries it to the next block's end (sample k of block j weighted
+ * DRIFT_LEAK^j LEAK^m). The edge sum adds up |f_A| + alpha |f_B| per block
+ * (weight 1 >= LEAK^m: an upper bound), drift_flow the sum's flow at the
+ * blocks' ends (for the lag error's summation by parts). flow = f_A + alpha
+ * f_B and compliance = g_A + alpha g_B of this sample. Returns
+ * MASS_BALANCE_A | MASS_BALANCE_B if the balance is violated beyond the
+ * threshold, MEMORY if the threshold or the sum is beyond what valid memory
+ * gives. */
+static uint32_t hydrosmc_drift(hydrosmc_controller *ctl, hydrosmc_real flow,
+                               hydrosmc_real compliance) {
+  const hydrosmc_real sum_r = ctl->balance_A + (HYDROSMC_AREA_RATIO * ctl->balance_B);
+  const hydrosmc_real sum_f = ctl->flow_sum_A + (HYDROSMC_AREA_RATIO * ctl->flow_sum_B);
+  const hydrosmc_real long_r = ctl->drift_r + sum_r;
+  const hydrosmc_real long_f = ctl->drift_f + sum_f;
+  const hydrosmc_real long_c_A = ctl->drift_c_A + ctl->compression_A;
+  const hydrosmc_real long_c_B = ctl->drift_c_B + ctl->compression_B;
+  hydrosmc_real lag;
+  hydrosmc_real bound;
+  uint32_t faults = 0u;
+  ctl->drift_r = (HYDROSMC_DRIFT_LEAK * ctl->drift_r) + (HYDROSMC_DRIFT_CARRY * sum_r);
+  ctl->drift_f = (HYDROSMC_DRIFT_LEAK * ctl->drift_f) + (HYDROSMC_DRIFT_CARRY * sum_f);
+  ctl->drift_c_A = (HYDROSMC_DRIFT_LEAK * ctl->drift_c_A)
+      + (HYDROSMC_DRIFT_CARRY * ctl->compression_A);
+  ctl->drift_c_B = (HYDROSMC_DRIFT_LEAK * ctl->drift_c_B)
+      + (HYDROSMC_DRIFT_CARRY * ctl->compression_B);
+  ctl->drift_edge = (HYDROSMC_DRIFT_LEAK * ctl->drift_edge) + (HYDROSMC_EDGE_SCALE * ctl->drift_abs);
+  ctl->drift_flow = (HYDROSMC_DRIFT_LEAK * ctl->drift_flow) + flow;
+  ctl->drift_abs = HYDROSMC_ZERO;
+  ctl->drift_count = 0u;
+  /* a lag error times the sum's flow changes, summed by parts */
+  lag = hydrosmc_abs(((HYDROSMC_LAG_TOLERANCE * flow)
+                      - (HYDROSMC_LAG_WITHIN * (long_f - ctl->drift_flow)))
+                     + (HYDROSMC_LAG_BOUNDARY * (ctl->drift_flow - flow)));
+  bound = HYDROSMC_DRIFT_NOISE_POSITION + (HYDROSMC_DRIFT_NOISE_PRESSURE * compliance)
+      + (HYDROSMC_FLOW_TOLERANCE * hydrosmc_abs(long_f))
+      + (HYDROSMC_EDGE_TOLERANCE * ctl->drift_edge)
+      + (HYDROSMC_COMPLIANCE_TOLERANCE
+         * (hydrosmc_abs(long_c_A) + (HYDROSMC_AREA_RATIO * hydrosmc_abs(long_c_B))))
+      + lag;
+  if (!(hydrosmc_abs(long_r) <= bound)) {
+    faults = HYDROSMC_STATUS_MASS_BALANCE_A | HYDROSMC_STATUS_MASS_BALANCE_B;
+  }
+  if (!((bound <= HYDROSMC_DRIFT_BOUND_MAX) && (hydrosmc_abs(long_r) <= HYDROSMC_DRIFT_BOUND_MAX))) {
+    faults = HYDROSMC_STATUS_MEMORY;
+  }
+  return faults;
 }
 
 /* The mass balance of both chambers over the sample from the previous valid
@@ -345,6 +406,8 @@ static uint32_t hydrosmc_monitor(hydrosmc_controller *ctl, hydrosmc_real x_p, hy
   bound_B = floor_B + (HYDROSMC_FLOW_TOLERANCE * hydrosmc_abs(ctl->flow_sum_B))
       + (HYDROSMC_COMPLIANCE_TOLERANCE * hydrosmc_abs(ctl->compression_B))
       + (HYDROSMC_LAG_TOLERANCE * hydrosmc_abs(f_B));
+  ctl->drift_abs += hydrosmc_abs(f_A) + hydrosmc_abs(f_B);
+  ctl->drift_count += 1u;
   if (!(hydrosmc_abs(ctl->balance_A) <= bound_A)) {
     faults |= HYDROSMC_STATUS_MASS_BALANCE_A;
   }
@@ -356,6 +419,16 @@ static uint32_t hydrosmc_monitor(hydrosmc_controller *ctl, hydrosmc_real x_p, hy
      * (what it just stored from it may be infinite): start it afresh */
     faults = HYDROSMC_STATUS_MEMORY;
     hydrosmc_monitor_reset(ctl, x_p, p_A, p_B);
+  }
+  if (ctl->drift_count >= HYDROSMC_DRIFT_SAMPLES) {
+    const uint32_t drift = hydrosmc_drift(ctl, f_A + (HYDROSMC_AREA_RATIO * f_B),
+                                          g_A + (HYDROSMC_AREA_RATIO * g_B));
+    if (drift == HYDROSMC_STATUS_MEMORY) {
+      faults = HYDROSMC_STATUS_MEMORY;
+      hydrosmc_monitor_reset(ctl, x_p, p_A, p_B);
+    } else {
+      faults |= drift;
+    }
   }
   return faults;
 }
