@@ -24,6 +24,12 @@ The PLC wrapper checks every sample that the readings obey the design model
   with thresholds derived from the sensor noise and the model's tolerances
   (:mod:`codegen.limits`).
 
+Over a longer window the wrapper also sums **both chambers together**,
+``e_A + alpha e_B`` (chamber A's travel units: the internal leakage, which
+moves oil from A to B, cancels), for a slow pressure-sensor drift the loop
+absorbs into its load estimate: :func:`drift_sums` is that sum as the wrapper
+builds it, once per block from the short leaky sums.
+
 The hand-written C of the wrapper evaluates the same expressions
 (``templates/hydrosmc_monitor.c.in``); tests/test_monitor.py holds the two equal.
 """
@@ -86,3 +92,69 @@ def chamber_balance_function(params: Params) -> ca.Function:
     return ca.Function("chamber_balance", [previous, meas, s_mean],
                        [dx + c_a - f_a, -dx + c_b - f_b, f_a, f_b, c_a, c_b, g_a, g_b],
                        ["previous", "meas", "s_mean"], list(BALANCE_OUTPUTS))
+
+
+#: The memory of the long chamber-sum balance, as the wrapper's fields ``drift_*``.
+DRIFT_FIELDS = ("drift_count", "drift_abs", "drift_r", "drift_f", "drift_c_A", "drift_c_B",
+                "drift_edge", "drift_flow")
+
+
+def drift_sums(terms: dict, area_ratio: float, leak: float, drift_leak: float, samples: int,
+               edge_scale: float) -> tuple[dict, list[dict]]:
+    """The long chamber-sum balance over a sequence of monitor samples.
+
+    Parameters
+    ----------
+    terms : dict of (K,) arrays
+        Per sample ``e_A, e_B, f_A, f_B, c_A, c_B`` (:func:`chamber_balance_function`)
+        and ``g_A, g_B`` [m, m/Pa], from the first sample after a reset on.
+    area_ratio : float
+        alpha [-].
+    leak : float
+        The short sums' factor per sample [-].
+    drift_leak, samples, edge_scale : float, int, float
+        The long sum's factor per block, samples per block, max(1, alpha).
+
+    Returns
+    -------
+    (memory, blocks)
+        ``memory``: the fields :data:`DRIFT_FIELDS` after the last sample;
+        ``blocks``: per block end, ``k`` (sample index), the long sums
+        ``long_r, long_f, long_c_A, long_c_B``, ``edge`` and ``flow`` (the
+        block ends' sum of f_A + alpha f_B), ``flow_now`` and ``compliance``
+        (this sample's f_A + alpha f_B and g_A + alpha g_B). Sample k of block
+        j (j blocks back, m samples before its end) is weighted
+        ``drift_leak^j leak^m`` in every long sum but ``edge``, which weights
+        it ``drift_leak^j`` (an upper bound: the tolerance it carries is positive).
+    """
+    a = area_ratio
+    carry = drift_leak - leak ** samples
+    short = {"r": 0.0, "f": 0.0, "c_A": 0.0, "c_B": 0.0}
+    mem = dict.fromkeys(DRIFT_FIELDS, 0.0)
+    mem["drift_count"] = 0
+    blocks = []
+    for k in range(len(terms["e_A"])):
+        t = {name: float(v[k]) for name, v in terms.items()}
+        short["r"] = leak * short["r"] + (t["e_A"] + a * t["e_B"])
+        short["f"] = leak * short["f"] + (t["f_A"] + a * t["f_B"])
+        short["c_A"] = leak * short["c_A"] + t["c_A"]
+        short["c_B"] = leak * short["c_B"] + t["c_B"]
+        mem["drift_abs"] += abs(t["f_A"]) + abs(t["f_B"])
+        mem["drift_count"] += 1
+        if mem["drift_count"] < samples:
+            continue
+        flow = t["f_A"] + a * t["f_B"]
+        block = {"k": k, "long_r": mem["drift_r"] + short["r"],
+                 "long_f": mem["drift_f"] + short["f"],
+                 "long_c_A": mem["drift_c_A"] + short["c_A"],
+                 "long_c_B": mem["drift_c_B"] + short["c_B"],
+                 "flow_now": flow, "compliance": t["g_A"] + a * t["g_B"]}
+        for name, key in (("drift_r", "r"), ("drift_f", "f"), ("drift_c_A", "c_A"),
+                          ("drift_c_B", "c_B")):
+            mem[name] = drift_leak * mem[name] + carry * short[key]
+        mem["drift_edge"] = drift_leak * mem["drift_edge"] + edge_scale * mem["drift_abs"]
+        mem["drift_flow"] = drift_leak * mem["drift_flow"] + flow
+        mem["drift_abs"], mem["drift_count"] = 0.0, 0
+        block.update(edge=mem["drift_edge"], flow=mem["drift_flow"])
+        blocks.append(block)
+    return mem, blocks

@@ -4,11 +4,8 @@ The same scenario files as tests/test_fault_campaign.py (their values are SI
 or scaled to the machine), on the mobile boom's machine folder (written by
 ``hydrosmc machine new``, its own generated C, truth plant and experiments):
 every scenario of the campaign is run and checked against issue 12's
-acceptance. The pressure-drift scenarios are the known gap on this machine
-(the loop absorbs a slow pressure drift into its load estimate, so the
-piston stays with its healthy twin and no balance is violated within the
-run): they are asserted unflagged-but-harmless here and listed as open in
-docs/safety.md, so a change that starts flagging them fails loudly.
+acceptance, the slow pressure drifts included (the long chamber-sum balance,
+docs/safety.md).
 """
 from __future__ import annotations
 
@@ -25,8 +22,6 @@ from sim.setup import make_setup
 
 ROOT = Path(__file__).resolve().parents[1]
 DATASHEET = ROOT / "examples" / "mobile_boom" / "datasheet.toml"
-#: Scenario files whose fault the boom's campaign does not flag (see the module docstring).
-KNOWN_UNFLAGGED = ("p_A-drift", "p_B-drift")
 
 
 @pytest.fixture(scope="module")
@@ -51,26 +46,21 @@ def test_every_fault_on_the_boom_is_flagged_in_time_and_the_piston_held(boom_cam
             continue
         if m["fault_class"] == "reference":
             assert not m["end_stop_contact"], name
-        if name in KNOWN_UNFLAGGED:
-            continue
         assert m["first_flag_s"] is not None and not m["false_alarm"], name
         if SOFT_LIMIT_TAG not in m["tags"]:
             assert m["deviation_at_flag_m"] <= DEVIATION_LIMIT, (name, m)
         assert m["travel_while_faulty_m"] <= TRAVEL_LIMIT, (name, m)
         assert m["safe_after_flag"], name
     result = acceptance(list(boom_campaign.values()))
-    assert sorted(result["not_flagged"]) == sorted(boom_campaign[n].metrics["scenario"]
-                                                   for n in KNOWN_UNFLAGGED)
-    assert not result["false_alarms"] and not result["unsafe_after_flag"]
-    assert not result["reference_end_stop_contact"]
+    assert not any(v for v in result.values() if isinstance(v, list)), result
 
 
 @pytest.mark.slow   # shares the boom's campaign
-def test_the_unflagged_pressure_drifts_leave_the_piston_with_its_twin(boom_campaign):
-    """The known gap is harmless within the run: the piston never leaves its
-    healthy twin by more than the deviation limit and never meets an end stop
-    (unflagged, deviation_at_flag_m runs to the end of the run)."""
-    for name in KNOWN_UNFLAGGED:
+def test_the_slow_pressure_drifts_are_flagged_by_the_chamber_sum_balance(boom_campaign):
+    """The loop absorbs a slow pressure drift into its load estimate, so only
+    the long chamber-sum balance sees it (both chamber bits: the sum cannot
+    tell which), with the piston at its healthy twin."""
+    for name in ("p_A-drift", "p_B-drift"):
         m = boom_campaign[name].metrics
-        assert m["first_flag_s"] is None, name          # flagged now: update docs/safety.md
+        assert m["first_flags"] == ["MASS_BALANCE_A", "MASS_BALANCE_B"], (name, m)
         assert m["deviation_at_flag_m"] <= DEVIATION_LIMIT and not m["end_stop_contact"]
