@@ -52,7 +52,7 @@ MONITOR_WINDOW = 0.2
 #: times a drift's compression) fade from the sum within a second of rest.
 DRIFT_WINDOW = 0.5
 #: The long sum is updated once per block of DRIFT_WINDOW / DRIFT_BLOCKS
-#: (31 samples at 1 kHz) from the short sums, so it costs the wrapper about one
+#: (62 samples at 1 kHz) from the short sums, so it costs the wrapper about one
 #: accumulation per sample (docs/safety.md, "The chamber-sum drift check").
 DRIFT_BLOCKS = 8
 #: The valve's bandwidth is taken as known within this factor either way (a
