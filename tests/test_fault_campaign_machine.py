@@ -3,9 +3,9 @@
 The same scenario files as tests/test_fault_campaign.py (their values are SI
 or scaled to the machine), on the mobile boom's machine folder (written by
 ``hydrosmc machine new``, its own generated C, truth plant and experiments):
-every scenario of the campaign is run and checked against issue 12's
-acceptance, the slow pressure drifts included (the long chamber-sum balance,
-docs/safety.md).
+every scenario of the campaign is run and checked against the fault
+campaign's acceptance, the slow pressure drifts included (the long
+chamber-sum balance, docs/safety.md).
 """
 from __future__ import annotations
 
