@@ -140,10 +140,11 @@ class SafetyLimits:
         short sums (:func:`design.monitor.drift_sums`), sample k of block j
         (j blocks back, m samples before its block's end) weighted
         ``drift_leak^j leak^m``.
-    drift_noise_position, drift_noise_pressure : float
-        NOISE_SIGMAS kappa (1 - alpha) times the position reading's RMS [m]
-        and NOISE_SIGMAS kappa times the pressure reading's [Pa]: the long
-        sum's noise floor, kappa = :func:`drift_noise_gain`.
+    drift_floor : float
+        The long sum's noise floor [m]: NOISE_SIGMAS kappa ((1 - alpha)
+        sigma_x + sigma_p max(g_A + alpha g_B)), kappa =
+        :func:`drift_noise_gain`, the compliance at its largest over the
+        valid positions (the pressure part is a few per cent of the floor).
     lag_within, lag_boundary : float
         lag_tolerance times the relative weight steps of the long sum inside
         a block, (1 - leak) / leak, and at a block's start,
@@ -199,8 +200,7 @@ class SafetyLimits:
     drift_samples: int
     drift_leak: float
     drift_carry: float
-    drift_noise_position: float
-    drift_noise_pressure: float
+    drift_floor: float
     lag_within: float
     lag_boundary: float
     edge_scale: float
@@ -282,6 +282,10 @@ def safety_limits(params: Params) -> SafetyLimits:
     drift_samples = max(1, int(round(DRIFT_WINDOW / (DRIFT_BLOCKS * p.sample_time))))
     drift_leak = max(0.0, 1.0 - drift_samples * p.sample_time / DRIFT_WINDOW)
     kappa = drift_noise_gain(leak, drift_leak, drift_samples)
+    compliance_sum = max(                 # g_A + alpha g_B, linear in x_p: at an end
+        (p.dead_volume_a / p.piston_area + x) / p.bulk_modulus
+        + p.area_ratio * (p.dead_volume_b / (p.area_ratio * p.piston_area) + p.stroke - x)
+        / p.bulk_modulus for x in (rail_low + band, rail_high - band))
     return SafetyLimits(
         position_min=rail_low + band, position_max=rail_high - band,
         pressure_min=pressure_min, pressure_max=pressure_max,
@@ -308,8 +312,8 @@ def safety_limits(params: Params) -> SafetyLimits:
                                              noise_pressure, leak, lag),
         drift_samples=drift_samples, drift_leak=drift_leak,
         drift_carry=drift_leak - leak ** drift_samples,
-        drift_noise_position=NOISE_SIGMAS * kappa * (1.0 - p.area_ratio) * p.position_noise_rms,
-        drift_noise_pressure=NOISE_SIGMAS * kappa * p.pressure_noise_rms,
+        drift_floor=NOISE_SIGMAS * kappa * ((1.0 - p.area_ratio) * p.position_noise_rms
+                                            + p.pressure_noise_rms * compliance_sum),
         lag_within=lag * (1.0 - leak) / leak,
         lag_boundary=lag * max(0.0, 1.0 - leak ** (drift_samples - 1) / drift_leak),
         edge_scale=max(1.0, p.area_ratio),

@@ -146,11 +146,9 @@ def _detectable_rate():
     equals the noise floor."""
     lim = LIMITS
     g_a = lim.compliance_a0 + lim.compliance_x * X0
-    g_b = lim.compliance_b0 + lim.compliance_x * (lim.stroke - X0)
-    floor = lim.drift_noise_position + lim.drift_noise_pressure * (g_a + PARAMS.area_ratio * g_b)
     weights = ((1 - lim.leak ** lim.drift_samples) / (1 - lim.leak) / (1 - lim.drift_leak)
                * PARAMS.sample_time)                               # [s]
-    return floor / ((1 - lim.compliance_tolerance) * g_a * weights)
+    return lim.drift_floor / ((1 - lim.compliance_tolerance) * g_a * weights)
 
 
 @pytest.mark.parametrize(("factor", "flagged"), [(2.0, True), (0.5, False)])

@@ -176,8 +176,7 @@ TEMP_REALS = ("force", "z2", "bookkeeping", "stop", "ref_x", "ref_v", "ref_a", "
               "m_p_B", "spool_0", "rate_0", "spool_new", "opening", "change", "mean_A",
               "mean_B", "g_A", "g_B", "dx", "c_A", "c_B", "drop_A", "drop_B", "root_A",
               "root_B", "f_A", "f_B", "e_A", "e_B", "floor_A", "floor_B", "bound_A", "bound_B",
-              "sum_r", "sum_f", "long_r", "long_f", "long_c_A", "long_c_B", "drift_flow_now",
-              "drift_compliance", "drift_lag", "drift_bound")
+              "drift_flow_now", "drift_sum", "drift_bound")
 #: hydrosmc_monitor_reset's sums, zeroed with the spool model.
 MONITOR_SUMS = ("spool", "spool_rate", "balance_A", "balance_B", "flow_sum_A", "flow_sum_B",
                 "compression_A", "compression_B", "drift_abs", "drift_r", "drift_f", "drift_c_A",
@@ -244,7 +243,7 @@ def body(layouts: StructLayouts, precision: str) -> tuple[str, ...]:
              "code := ERR_FAULT;", "RETURN;"]
     monitor = Template(MONITOR_TEMPLATE.read_text(encoding="utf-8")).substitute(
         zero=zero, half=half, reset_monitor=_reset_monitor("m_x_p", "m_p_A", "m_p_B", zero, 2),
-        reset_monitor_drift=_reset_monitor("m_x_p", "m_p_A", "m_p_B", zero, 4))
+        reset_monitor_drift=_reset_monitor("last_x_p", "last_p_A", "last_p_B", zero, 4))
     text = Template(TEMPLATE.read_text(encoding="utf-8")).substitute(
         zero=zero, one=one, two=two, half=half, params_bad=_params_bad("", precision),
         copy_params=_indent([f"p_{n} := {n};" for n in GAIN_NAMES], 4),

@@ -158,59 +158,58 @@ typedef double hydrosmc_real;
  * docs/safety.md). Every measurement outside its band is a fault, a
  * reference outside the soft limits is held; every observer state is
  * clamped to its bound. */
-#define HYDROSMC_POSITION_MIN (-0.0023500000000000001)       /**< valid x_p, z0 from (a rail of the transducer beyond) [m] */
-#define HYDROSMC_POSITION_MAX 0.47234999999999994            /**< valid x_p, z0 up to [m] */
-#define HYDROSMC_PRESSURE_MIN (-200000.0)                    /**< valid p_A, p_B from [Pa] */
-#define HYDROSMC_PRESSURE_MAX 7000000.0                      /**< valid p_A, p_B up to [Pa] */
-#define HYDROSMC_SOFT_MIN 0.0094000000000000004              /**< soft limits: the reference from [m] */
-#define HYDROSMC_SOFT_MAX 0.46059999999999995                /**< ... up to [m] */
-#define HYDROSMC_SOFT_STOP_FACTOR 0.0064498128579296866      /**< stopping distance per dx_d |dx_d| [s^2/m] */
-#define HYDROSMC_VELOCITY_BOUND 17.072824175754569           /**< bound of |z1|, |filter_v_prev| [m/s] */
-#define HYDROSMC_REFERENCE_SPEED 1.7072824175754568          /**< valid |dx_d| up to [m/s] */
-#define HYDROSMC_ACCELERATION_BOUND 6702.0000000000009       /**< bound of |z2|, |ddx_d| [m/s^2] */
-#define HYDROSMC_JERK_BOUND 210549.53964358795               /**< bound of |z3| [m/s^3] */
-#define HYDROSMC_JUMP_BOUND 0.0017072824175754569            /**< POSITION_JUMP above |z0 - x_p|; largest reference step [m] */
-#define HYDROSMC_RESTART_BOUND 0.0064624250477682251         /**< the reading after a fault within this of the last [m] */
-#define HYDROSMC_PUSH_FORCE 1206.3600000000001               /**< A_k (p_s - alpha p_t) [N] */
-#define HYDROSMC_PULL_FORCE 735.15578400000015               /**< A_k (alpha p_s - p_t) [N] */
-#define HYDROSMC_FORCE_LIMIT_FRACTION 0.94999999999999996    /**< FORCE_LIMIT above this share of them */
-#define HYDROSMC_STROKE 0.46999999999999997                  /**< piston stroke [m] */
-#define HYDROSMC_PISTON_AREA 0.00020106                      /**< A_k [m^2] */
-#define HYDROSMC_AREA_RATIO 0.60940000000000005              /**< alpha [-] */
-#define HYDROSMC_MOVING_MASS 0.59999999999999998             /**< m_k [kg] */
-#define HYDROSMC_SUPPLY_PRESSURE 6000000.0                   /**< p_s [Pa] */
-#define HYDROSMC_TANK_PRESSURE 0.0                           /**< p_t [Pa] */
-#define HYDROSMC_PARAMETER_LIMIT 1000000000000.0             /**< largest run-time parameter */
-#define HYDROSMC_RECOVERY_SAMPLES 20u                        /**< valid samples with u = SAFE_U after a fault */
-#define HYDROSMC_BRIDGE_SPACING 20u                          /**< cycles between two bridged missed cycles */
-#define HYDROSMC_NOISE_POSITION 8.1673270736807243e-05       /**< mass balances: position noise floor [m] */
-#define HYDROSMC_NOISE_PRESSURE 1737.7291646129202           /**< ... pressure noise floor (times g) [Pa] */
-#define HYDROSMC_FLOW_TOLERANCE 0.050000000000000003         /**< ... flow error allowed [-] */
-#define HYDROSMC_EDGE_TOLERANCE 0.010000000000000002         /**< ... edge mismatch [-] */
-#define HYDROSMC_COMPLIANCE_TOLERANCE 0.14999999999999999    /**< ... compression error [-] */
-#define HYDROSMC_LAG_TOLERANCE 1.3926057520540842            /**< ... spool lag error [samples] */
-#define HYDROSMC_LEAK 0.995                                  /**< ... factor of the leaky sums [-] */
-#define HYDROSMC_BALANCE_BOUND_MAX 0.89272622928343992       /**< ... largest threshold from valid memory [m] */
-#define HYDROSMC_DRIFT_SAMPLES 62u                           /**< chamber-sum balance: monitor samples per block */
-#define HYDROSMC_DRIFT_LEAK 0.876                            /**< ... factor of its long sums per block [-] */
-#define HYDROSMC_DRIFT_CARRY 0.14312314535632009             /**< ... DRIFT_LEAK - LEAK^DRIFT_SAMPLES [-] */
-#define HYDROSMC_DRIFT_NOISE_POSITION 2.3534985644539167e-05 /**< ... position noise floor [m] */
-#define HYDROSMC_DRIFT_NOISE_PRESSURE 1281.9876482737507     /**< ... pressure noise floor (times g_A + alpha g_B) [Pa] */
-#define HYDROSMC_LAG_WITHIN 0.0069980188545431428            /**< ... lag error's weight steps in a block [-] */
-#define HYDROSMC_LAG_BOUNDARY 0.22167286464432576            /**< ... and between blocks [-] */
-#define HYDROSMC_EDGE_SCALE 1.0                              /**< ... max(1, alpha) [-] */
-#define HYDROSMC_DRIFT_BOUND_MAX 4.226798940837833           /**< ... largest threshold from valid memory [m] */
-#define HYDROSMC_SPOOL_A11 0.9007554072421563                /**< spool model (s, s') update [-] */
-#define HYDROSMC_SPOOL_A12 0.00068837079197967672            /**< [s] */
-#define HYDROSMC_SPOOL_A21 (-173.92505339146194)             /**< [1/s] */
-#define HYDROSMC_SPOOL_A22 0.41633734768362918               /**< [-] */
-#define HYDROSMC_SPOOL_B1 0.099244592757843739               /**< u to s [-] */
-#define HYDROSMC_SPOOL_B2 173.92505339146194                 /**< u to s' [1/s] */
-#define HYDROSMC_FLOW_GAIN_A 2.1237441559733411e-07          /**< tau c_v / A_k [m/sqrt(Pa)] */
-#define HYDROSMC_FLOW_GAIN_B 3.4849756415709569e-07          /**< tau c_v / (alpha A_k) [m/sqrt(Pa)] */
-#define HYDROSMC_COMPLIANCE_A0 1.7059255790239829e-10        /**< V_A0 / (E' A_k) [m/Pa] */
-#define HYDROSMC_COMPLIANCE_B0 1.0134555221312069e-09        /**< V_B0 / (E' alpha A_k) [m/Pa] */
-#define HYDROSMC_COMPLIANCE_X 1.8341892883345562e-09         /**< 1 / E' [1/Pa] */
+#define HYDROSMC_POSITION_MIN (-0.0023500000000000001)    /**< valid x_p, z0 from (a rail of the transducer beyond) [m] */
+#define HYDROSMC_POSITION_MAX 0.47234999999999994         /**< valid x_p, z0 up to [m] */
+#define HYDROSMC_PRESSURE_MIN (-200000.0)                 /**< valid p_A, p_B from [Pa] */
+#define HYDROSMC_PRESSURE_MAX 7000000.0                   /**< valid p_A, p_B up to [Pa] */
+#define HYDROSMC_SOFT_MIN 0.0094000000000000004           /**< soft limits: the reference from [m] */
+#define HYDROSMC_SOFT_MAX 0.46059999999999995             /**< ... up to [m] */
+#define HYDROSMC_SOFT_STOP_FACTOR 0.0064498128579296866   /**< stopping distance per dx_d |dx_d| [s^2/m] */
+#define HYDROSMC_VELOCITY_BOUND 17.072824175754569        /**< bound of |z1|, |filter_v_prev| [m/s] */
+#define HYDROSMC_REFERENCE_SPEED 1.7072824175754568       /**< valid |dx_d| up to [m/s] */
+#define HYDROSMC_ACCELERATION_BOUND 6702.0000000000009    /**< bound of |z2|, |ddx_d| [m/s^2] */
+#define HYDROSMC_JERK_BOUND 210549.53964358795            /**< bound of |z3| [m/s^3] */
+#define HYDROSMC_JUMP_BOUND 0.0017072824175754569         /**< POSITION_JUMP above |z0 - x_p|; largest reference step [m] */
+#define HYDROSMC_RESTART_BOUND 0.0064624250477682251      /**< the reading after a fault within this of the last [m] */
+#define HYDROSMC_PUSH_FORCE 1206.3600000000001            /**< A_k (p_s - alpha p_t) [N] */
+#define HYDROSMC_PULL_FORCE 735.15578400000015            /**< A_k (alpha p_s - p_t) [N] */
+#define HYDROSMC_FORCE_LIMIT_FRACTION 0.94999999999999996 /**< FORCE_LIMIT above this share of them */
+#define HYDROSMC_STROKE 0.46999999999999997               /**< piston stroke [m] */
+#define HYDROSMC_PISTON_AREA 0.00020106                   /**< A_k [m^2] */
+#define HYDROSMC_AREA_RATIO 0.60940000000000005           /**< alpha [-] */
+#define HYDROSMC_MOVING_MASS 0.59999999999999998          /**< m_k [kg] */
+#define HYDROSMC_SUPPLY_PRESSURE 6000000.0                /**< p_s [Pa] */
+#define HYDROSMC_TANK_PRESSURE 0.0                        /**< p_t [Pa] */
+#define HYDROSMC_PARAMETER_LIMIT 1000000000000.0          /**< largest run-time parameter */
+#define HYDROSMC_RECOVERY_SAMPLES 20u                     /**< valid samples with u = SAFE_U after a fault */
+#define HYDROSMC_BRIDGE_SPACING 20u                       /**< cycles between two bridged missed cycles */
+#define HYDROSMC_NOISE_POSITION 8.1673270736807243e-05    /**< mass balances: position noise floor [m] */
+#define HYDROSMC_NOISE_PRESSURE 1737.7291646129202        /**< ... pressure noise floor (times g) [Pa] */
+#define HYDROSMC_FLOW_TOLERANCE 0.050000000000000003      /**< ... flow error allowed [-] */
+#define HYDROSMC_EDGE_TOLERANCE 0.010000000000000002      /**< ... edge mismatch [-] */
+#define HYDROSMC_COMPLIANCE_TOLERANCE 0.14999999999999999 /**< ... compression error [-] */
+#define HYDROSMC_LAG_TOLERANCE 1.3926057520540842         /**< ... spool lag error [samples] */
+#define HYDROSMC_LEAK 0.995                               /**< ... factor of the leaky sums [-] */
+#define HYDROSMC_BALANCE_BOUND_MAX 0.89272622928343992    /**< ... largest threshold from valid memory [m] */
+#define HYDROSMC_DRIFT_SAMPLES 62u                        /**< chamber-sum balance: monitor samples per block */
+#define HYDROSMC_DRIFT_LEAK 0.876                         /**< ... factor of its long sums per block [-] */
+#define HYDROSMC_DRIFT_CARRY 0.14312314535632009          /**< ... DRIFT_LEAK - LEAK^DRIFT_SAMPLES [-] */
+#define HYDROSMC_DRIFT_FLOOR 2.5652758652345041e-05       /**< ... noise floor [m] */
+#define HYDROSMC_LAG_WITHIN 0.0069980188545431428         /**< ... lag error's weight steps in a block [-] */
+#define HYDROSMC_LAG_BOUNDARY 0.22167286464432576         /**< ... and between blocks [-] */
+#define HYDROSMC_EDGE_SCALE 1.0                           /**< ... max(1, alpha) [-] */
+#define HYDROSMC_DRIFT_BOUND_MAX 4.226798940837833        /**< ... largest threshold from valid memory [m] */
+#define HYDROSMC_SPOOL_A11 0.9007554072421563             /**< spool model (s, s') update [-] */
+#define HYDROSMC_SPOOL_A12 0.00068837079197967672         /**< [s] */
+#define HYDROSMC_SPOOL_A21 (-173.92505339146194)          /**< [1/s] */
+#define HYDROSMC_SPOOL_A22 0.41633734768362918            /**< [-] */
+#define HYDROSMC_SPOOL_B1 0.099244592757843739            /**< u to s [-] */
+#define HYDROSMC_SPOOL_B2 173.92505339146194              /**< u to s' [1/s] */
+#define HYDROSMC_FLOW_GAIN_A 2.1237441559733411e-07       /**< tau c_v / A_k [m/sqrt(Pa)] */
+#define HYDROSMC_FLOW_GAIN_B 3.4849756415709569e-07       /**< tau c_v / (alpha A_k) [m/sqrt(Pa)] */
+#define HYDROSMC_COMPLIANCE_A0 1.7059255790239829e-10     /**< V_A0 / (E' A_k) [m/Pa] */
+#define HYDROSMC_COMPLIANCE_B0 1.0134555221312069e-09     /**< V_B0 / (E' alpha A_k) [m/Pa] */
+#define HYDROSMC_COMPLIANCE_X 1.8341892883345562e-09      /**< 1 / E' [1/Pa] */
 
 /** Inputs, read every sample. */
 typedef struct {

@@ -276,47 +276,44 @@ static void hydrosmc_monitor_reset(hydrosmc_controller *ctl, hydrosmc_real x_p,
  * DRIFT_LEAK^j LEAK^m). The edge sum adds up |f_A| + alpha |f_B| per block
  * (weight 1 >= LEAK^m: an upper bound), drift_flow the sum's flow at the
  * blocks' ends (for the lag error's summation by parts). flow = f_A + alpha
- * f_B and compliance = g_A + alpha g_B of this sample. Returns
+ * f_B of this sample (whose readings are the last ones now). Returns
  * MASS_BALANCE_A | MASS_BALANCE_B if the balance is violated beyond the
  * threshold, MEMORY if the threshold or the sum is beyond what valid memory
  * gives. */
-static uint32_t hydrosmc_drift(hydrosmc_controller *ctl, hydrosmc_real flow,
-                               hydrosmc_real compliance) {
-  const hydrosmc_real sum_r = ctl->balance_A + (HYDROSMC_AREA_RATIO * ctl->balance_B);
-  const hydrosmc_real sum_f = ctl->flow_sum_A + (HYDROSMC_AREA_RATIO * ctl->flow_sum_B);
-  const hydrosmc_real long_r = ctl->drift_r + sum_r;
-  const hydrosmc_real long_f = ctl->drift_f + sum_f;
-  const hydrosmc_real long_c_A = ctl->drift_c_A + ctl->compression_A;
-  const hydrosmc_real long_c_B = ctl->drift_c_B + ctl->compression_B;
-  hydrosmc_real lag;
+static uint32_t hydrosmc_drift(hydrosmc_controller *ctl, hydrosmc_real flow) {
+  hydrosmc_real sum = ctl->flow_sum_A + (HYDROSMC_AREA_RATIO * ctl->flow_sum_B);
   hydrosmc_real bound;
   uint32_t faults = 0u;
-  ctl->drift_r = (HYDROSMC_DRIFT_LEAK * ctl->drift_r) + (HYDROSMC_DRIFT_CARRY * sum_r);
-  ctl->drift_f = (HYDROSMC_DRIFT_LEAK * ctl->drift_f) + (HYDROSMC_DRIFT_CARRY * sum_f);
+  ctl->drift_edge = (HYDROSMC_DRIFT_LEAK * ctl->drift_edge)
+      + (HYDROSMC_EDGE_SCALE * ctl->drift_abs);
+  ctl->drift_flow = (HYDROSMC_DRIFT_LEAK * ctl->drift_flow) + flow;
+  ctl->drift_abs = HYDROSMC_ZERO;
+  ctl->drift_count = 0u;
+  /* the threshold a term at a time (the long sums are drift_* + the short
+   * sums): first the lag error times the sum's flow changes, summed by parts */
+  bound = hydrosmc_abs(((HYDROSMC_LAG_TOLERANCE * flow)
+                        - (HYDROSMC_LAG_WITHIN * ((ctl->drift_f + sum) - ctl->drift_flow)))
+                       + (HYDROSMC_LAG_BOUNDARY * (ctl->drift_flow - flow)));
+  bound += HYDROSMC_FLOW_TOLERANCE * hydrosmc_abs(ctl->drift_f + sum);
+  ctl->drift_f = (HYDROSMC_DRIFT_LEAK * ctl->drift_f) + (HYDROSMC_DRIFT_CARRY * sum);
+  bound += HYDROSMC_EDGE_TOLERANCE * ctl->drift_edge;
+  bound += HYDROSMC_COMPLIANCE_TOLERANCE
+      * (hydrosmc_abs(ctl->drift_c_A + ctl->compression_A)
+         + (HYDROSMC_AREA_RATIO * hydrosmc_abs(ctl->drift_c_B + ctl->compression_B)));
   ctl->drift_c_A = (HYDROSMC_DRIFT_LEAK * ctl->drift_c_A)
       + (HYDROSMC_DRIFT_CARRY * ctl->compression_A);
   ctl->drift_c_B = (HYDROSMC_DRIFT_LEAK * ctl->drift_c_B)
       + (HYDROSMC_DRIFT_CARRY * ctl->compression_B);
-  ctl->drift_edge = (HYDROSMC_DRIFT_LEAK * ctl->drift_edge) + (HYDROSMC_EDGE_SCALE * ctl->drift_abs);
-  ctl->drift_flow = (HYDROSMC_DRIFT_LEAK * ctl->drift_flow) + flow;
-  ctl->drift_abs = HYDROSMC_ZERO;
-  ctl->drift_count = 0u;
-  /* a lag error times the sum's flow changes, summed by parts */
-  lag = hydrosmc_abs(((HYDROSMC_LAG_TOLERANCE * flow)
-                      - (HYDROSMC_LAG_WITHIN * (long_f - ctl->drift_flow)))
-                     + (HYDROSMC_LAG_BOUNDARY * (ctl->drift_flow - flow)));
-  bound = HYDROSMC_DRIFT_NOISE_POSITION + (HYDROSMC_DRIFT_NOISE_PRESSURE * compliance)
-      + (HYDROSMC_FLOW_TOLERANCE * hydrosmc_abs(long_f))
-      + (HYDROSMC_EDGE_TOLERANCE * ctl->drift_edge)
-      + (HYDROSMC_COMPLIANCE_TOLERANCE
-         * (hydrosmc_abs(long_c_A) + (HYDROSMC_AREA_RATIO * hydrosmc_abs(long_c_B))))
-      + lag;
-  if (!(hydrosmc_abs(long_r) <= bound)) {
+  bound += HYDROSMC_DRIFT_FLOOR;
+  sum = ctl->balance_A + (HYDROSMC_AREA_RATIO * ctl->balance_B);
+  if (!(hydrosmc_abs(ctl->drift_r + sum) <= bound)) {
     faults = HYDROSMC_STATUS_MASS_BALANCE_A | HYDROSMC_STATUS_MASS_BALANCE_B;
   }
-  if (!((bound <= HYDROSMC_DRIFT_BOUND_MAX) && (hydrosmc_abs(long_r) <= HYDROSMC_DRIFT_BOUND_MAX))) {
+  if (!((bound <= HYDROSMC_DRIFT_BOUND_MAX)
+        && (hydrosmc_abs(ctl->drift_r + sum) <= HYDROSMC_DRIFT_BOUND_MAX))) {
     faults = HYDROSMC_STATUS_MEMORY;
   }
+  ctl->drift_r = (HYDROSMC_DRIFT_LEAK * ctl->drift_r) + (HYDROSMC_DRIFT_CARRY * sum);
   return faults;
 }
 
@@ -421,11 +418,10 @@ static uint32_t hydrosmc_monitor(hydrosmc_controller *ctl, hydrosmc_real x_p, hy
     hydrosmc_monitor_reset(ctl, x_p, p_A, p_B);
   }
   if (ctl->drift_count >= HYDROSMC_DRIFT_SAMPLES) {
-    const uint32_t drift = hydrosmc_drift(ctl, f_A + (HYDROSMC_AREA_RATIO * f_B),
-                                          g_A + (HYDROSMC_AREA_RATIO * g_B));
+    const uint32_t drift = hydrosmc_drift(ctl, f_A + (HYDROSMC_AREA_RATIO * f_B));
     if (drift == HYDROSMC_STATUS_MEMORY) {
       faults = HYDROSMC_STATUS_MEMORY;
-      hydrosmc_monitor_reset(ctl, x_p, p_A, p_B);
+      hydrosmc_monitor_reset(ctl, ctl->last_x_p, ctl->last_p_A, ctl->last_p_B);   /* this sample's */
     } else {
       faults |= drift;
     }

@@ -158,59 +158,58 @@ typedef float hydrosmc_real;
  * docs/safety.md). Every measurement outside its band is a fault, a
  * reference outside the soft limits is held; every observer state is
  * clamped to its bound. */
-#define HYDROSMC_POSITION_MIN (-0.00234999997f)       /**< valid x_p, z0 from (a rail of the transducer beyond) [m] */
-#define HYDROSMC_POSITION_MAX 0.472350001f            /**< valid x_p, z0 up to [m] */
-#define HYDROSMC_PRESSURE_MIN (-200000.0f)            /**< valid p_A, p_B from [Pa] */
-#define HYDROSMC_PRESSURE_MAX 7000000.0f              /**< valid p_A, p_B up to [Pa] */
-#define HYDROSMC_SOFT_MIN 0.00939999986f              /**< soft limits: the reference from [m] */
-#define HYDROSMC_SOFT_MAX 0.460599989f                /**< ... up to [m] */
-#define HYDROSMC_SOFT_STOP_FACTOR 0.00644981302f      /**< stopping distance per dx_d |dx_d| [s^2/m] */
-#define HYDROSMC_VELOCITY_BOUND 17.0728245f           /**< bound of |z1|, |filter_v_prev| [m/s] */
-#define HYDROSMC_REFERENCE_SPEED 1.70728242f          /**< valid |dx_d| up to [m/s] */
-#define HYDROSMC_ACCELERATION_BOUND 6702.0f           /**< bound of |z2|, |ddx_d| [m/s^2] */
-#define HYDROSMC_JERK_BOUND 210549.547f               /**< bound of |z3| [m/s^3] */
-#define HYDROSMC_JUMP_BOUND 0.00170728238f            /**< POSITION_JUMP above |z0 - x_p|; largest reference step [m] */
-#define HYDROSMC_RESTART_BOUND 0.00646242499f         /**< the reading after a fault within this of the last [m] */
-#define HYDROSMC_PUSH_FORCE 1206.35999f               /**< A_k (p_s - alpha p_t) [N] */
-#define HYDROSMC_PULL_FORCE 735.155762f               /**< A_k (alpha p_s - p_t) [N] */
-#define HYDROSMC_FORCE_LIMIT_FRACTION 0.949999988f    /**< FORCE_LIMIT above this share of them */
-#define HYDROSMC_STROKE 0.469999999f                  /**< piston stroke [m] */
-#define HYDROSMC_PISTON_AREA 0.00020106f              /**< A_k [m^2] */
-#define HYDROSMC_AREA_RATIO 0.609399974f              /**< alpha [-] */
-#define HYDROSMC_MOVING_MASS 0.600000024f             /**< m_k [kg] */
-#define HYDROSMC_SUPPLY_PRESSURE 6000000.0f           /**< p_s [Pa] */
-#define HYDROSMC_TANK_PRESSURE 0.0f                   /**< p_t [Pa] */
-#define HYDROSMC_PARAMETER_LIMIT 9.99999996e+11f      /**< largest run-time parameter */
-#define HYDROSMC_RECOVERY_SAMPLES 20u                 /**< valid samples with u = SAFE_U after a fault */
-#define HYDROSMC_BRIDGE_SPACING 20u                   /**< cycles between two bridged missed cycles */
-#define HYDROSMC_NOISE_POSITION 8.16732718e-05f       /**< mass balances: position noise floor [m] */
-#define HYDROSMC_NOISE_PRESSURE 1737.72913f           /**< ... pressure noise floor (times g) [Pa] */
-#define HYDROSMC_FLOW_TOLERANCE 0.0500000007f         /**< ... flow error allowed [-] */
-#define HYDROSMC_EDGE_TOLERANCE 0.00999999978f        /**< ... edge mismatch [-] */
-#define HYDROSMC_COMPLIANCE_TOLERANCE 0.150000006f    /**< ... compression error [-] */
-#define HYDROSMC_LAG_TOLERANCE 1.39260578f            /**< ... spool lag error [samples] */
-#define HYDROSMC_LEAK 0.995000005f                    /**< ... factor of the leaky sums [-] */
-#define HYDROSMC_BALANCE_BOUND_MAX 0.892726243f       /**< ... largest threshold from valid memory [m] */
-#define HYDROSMC_DRIFT_SAMPLES 62u                    /**< chamber-sum balance: monitor samples per block */
-#define HYDROSMC_DRIFT_LEAK 0.875999987f              /**< ... factor of its long sums per block [-] */
-#define HYDROSMC_DRIFT_CARRY 0.14312315f              /**< ... DRIFT_LEAK - LEAK^DRIFT_SAMPLES [-] */
-#define HYDROSMC_DRIFT_NOISE_POSITION 2.35349853e-05f /**< ... position noise floor [m] */
-#define HYDROSMC_DRIFT_NOISE_PRESSURE 1281.98767f     /**< ... pressure noise floor (times g_A + alpha g_B) [Pa] */
-#define HYDROSMC_LAG_WITHIN 0.00699801883f            /**< ... lag error's weight steps in a block [-] */
-#define HYDROSMC_LAG_BOUNDARY 0.221672863f            /**< ... and between blocks [-] */
-#define HYDROSMC_EDGE_SCALE 1.0f                      /**< ... max(1, alpha) [-] */
-#define HYDROSMC_DRIFT_BOUND_MAX 4.22679901f          /**< ... largest threshold from valid memory [m] */
-#define HYDROSMC_SPOOL_A11 0.900755405f               /**< spool model (s, s') update [-] */
-#define HYDROSMC_SPOOL_A12 0.000688370783f            /**< [s] */
-#define HYDROSMC_SPOOL_A21 (-173.925049f)             /**< [1/s] */
-#define HYDROSMC_SPOOL_A22 0.416337341f               /**< [-] */
-#define HYDROSMC_SPOOL_B1 0.0992445946f               /**< u to s [-] */
-#define HYDROSMC_SPOOL_B2 173.925049f                 /**< u to s' [1/s] */
-#define HYDROSMC_FLOW_GAIN_A 2.12374417e-07f          /**< tau c_v / A_k [m/sqrt(Pa)] */
-#define HYDROSMC_FLOW_GAIN_B 3.48497565e-07f          /**< tau c_v / (alpha A_k) [m/sqrt(Pa)] */
-#define HYDROSMC_COMPLIANCE_A0 1.70592554e-10f        /**< V_A0 / (E' A_k) [m/Pa] */
-#define HYDROSMC_COMPLIANCE_B0 1.01345554e-09f        /**< V_B0 / (E' alpha A_k) [m/Pa] */
-#define HYDROSMC_COMPLIANCE_X 1.83418924e-09f         /**< 1 / E' [1/Pa] */
+#define HYDROSMC_POSITION_MIN (-0.00234999997f)    /**< valid x_p, z0 from (a rail of the transducer beyond) [m] */
+#define HYDROSMC_POSITION_MAX 0.472350001f         /**< valid x_p, z0 up to [m] */
+#define HYDROSMC_PRESSURE_MIN (-200000.0f)         /**< valid p_A, p_B from [Pa] */
+#define HYDROSMC_PRESSURE_MAX 7000000.0f           /**< valid p_A, p_B up to [Pa] */
+#define HYDROSMC_SOFT_MIN 0.00939999986f           /**< soft limits: the reference from [m] */
+#define HYDROSMC_SOFT_MAX 0.460599989f             /**< ... up to [m] */
+#define HYDROSMC_SOFT_STOP_FACTOR 0.00644981302f   /**< stopping distance per dx_d |dx_d| [s^2/m] */
+#define HYDROSMC_VELOCITY_BOUND 17.0728245f        /**< bound of |z1|, |filter_v_prev| [m/s] */
+#define HYDROSMC_REFERENCE_SPEED 1.70728242f       /**< valid |dx_d| up to [m/s] */
+#define HYDROSMC_ACCELERATION_BOUND 6702.0f        /**< bound of |z2|, |ddx_d| [m/s^2] */
+#define HYDROSMC_JERK_BOUND 210549.547f            /**< bound of |z3| [m/s^3] */
+#define HYDROSMC_JUMP_BOUND 0.00170728238f         /**< POSITION_JUMP above |z0 - x_p|; largest reference step [m] */
+#define HYDROSMC_RESTART_BOUND 0.00646242499f      /**< the reading after a fault within this of the last [m] */
+#define HYDROSMC_PUSH_FORCE 1206.35999f            /**< A_k (p_s - alpha p_t) [N] */
+#define HYDROSMC_PULL_FORCE 735.155762f            /**< A_k (alpha p_s - p_t) [N] */
+#define HYDROSMC_FORCE_LIMIT_FRACTION 0.949999988f /**< FORCE_LIMIT above this share of them */
+#define HYDROSMC_STROKE 0.469999999f               /**< piston stroke [m] */
+#define HYDROSMC_PISTON_AREA 0.00020106f           /**< A_k [m^2] */
+#define HYDROSMC_AREA_RATIO 0.609399974f           /**< alpha [-] */
+#define HYDROSMC_MOVING_MASS 0.600000024f          /**< m_k [kg] */
+#define HYDROSMC_SUPPLY_PRESSURE 6000000.0f        /**< p_s [Pa] */
+#define HYDROSMC_TANK_PRESSURE 0.0f                /**< p_t [Pa] */
+#define HYDROSMC_PARAMETER_LIMIT 9.99999996e+11f   /**< largest run-time parameter */
+#define HYDROSMC_RECOVERY_SAMPLES 20u              /**< valid samples with u = SAFE_U after a fault */
+#define HYDROSMC_BRIDGE_SPACING 20u                /**< cycles between two bridged missed cycles */
+#define HYDROSMC_NOISE_POSITION 8.16732718e-05f    /**< mass balances: position noise floor [m] */
+#define HYDROSMC_NOISE_PRESSURE 1737.72913f        /**< ... pressure noise floor (times g) [Pa] */
+#define HYDROSMC_FLOW_TOLERANCE 0.0500000007f      /**< ... flow error allowed [-] */
+#define HYDROSMC_EDGE_TOLERANCE 0.00999999978f     /**< ... edge mismatch [-] */
+#define HYDROSMC_COMPLIANCE_TOLERANCE 0.150000006f /**< ... compression error [-] */
+#define HYDROSMC_LAG_TOLERANCE 1.39260578f         /**< ... spool lag error [samples] */
+#define HYDROSMC_LEAK 0.995000005f                 /**< ... factor of the leaky sums [-] */
+#define HYDROSMC_BALANCE_BOUND_MAX 0.892726243f    /**< ... largest threshold from valid memory [m] */
+#define HYDROSMC_DRIFT_SAMPLES 62u                 /**< chamber-sum balance: monitor samples per block */
+#define HYDROSMC_DRIFT_LEAK 0.875999987f           /**< ... factor of its long sums per block [-] */
+#define HYDROSMC_DRIFT_CARRY 0.14312315f           /**< ... DRIFT_LEAK - LEAK^DRIFT_SAMPLES [-] */
+#define HYDROSMC_DRIFT_FLOOR 2.56527583e-05f       /**< ... noise floor [m] */
+#define HYDROSMC_LAG_WITHIN 0.00699801883f         /**< ... lag error's weight steps in a block [-] */
+#define HYDROSMC_LAG_BOUNDARY 0.221672863f         /**< ... and between blocks [-] */
+#define HYDROSMC_EDGE_SCALE 1.0f                   /**< ... max(1, alpha) [-] */
+#define HYDROSMC_DRIFT_BOUND_MAX 4.22679901f       /**< ... largest threshold from valid memory [m] */
+#define HYDROSMC_SPOOL_A11 0.900755405f            /**< spool model (s, s') update [-] */
+#define HYDROSMC_SPOOL_A12 0.000688370783f         /**< [s] */
+#define HYDROSMC_SPOOL_A21 (-173.925049f)          /**< [1/s] */
+#define HYDROSMC_SPOOL_A22 0.416337341f            /**< [-] */
+#define HYDROSMC_SPOOL_B1 0.0992445946f            /**< u to s [-] */
+#define HYDROSMC_SPOOL_B2 173.925049f              /**< u to s' [1/s] */
+#define HYDROSMC_FLOW_GAIN_A 2.12374417e-07f       /**< tau c_v / A_k [m/sqrt(Pa)] */
+#define HYDROSMC_FLOW_GAIN_B 3.48497565e-07f       /**< tau c_v / (alpha A_k) [m/sqrt(Pa)] */
+#define HYDROSMC_COMPLIANCE_A0 1.70592554e-10f     /**< V_A0 / (E' A_k) [m/Pa] */
+#define HYDROSMC_COMPLIANCE_B0 1.01345554e-09f     /**< V_B0 / (E' alpha A_k) [m/Pa] */
+#define HYDROSMC_COMPLIANCE_X 1.83418924e-09f      /**< 1 / E' [1/Pa] */
 
 /** Inputs, read every sample. */
 typedef struct {
