@@ -191,6 +191,14 @@ typedef double hydrosmc_real;
 #define HYDROSMC_LAG_TOLERANCE 1.3926057520540842         /**< ... spool lag error [samples] */
 #define HYDROSMC_LEAK 0.995                               /**< ... factor of the leaky sums [-] */
 #define HYDROSMC_BALANCE_BOUND_MAX 0.89272622928343992    /**< ... largest threshold from valid memory [m] */
+#define HYDROSMC_DRIFT_SAMPLES 62u                        /**< chamber-sum balance: monitor samples per block */
+#define HYDROSMC_DRIFT_LEAK 0.876                         /**< ... factor of its long sums per block [-] */
+#define HYDROSMC_DRIFT_CARRY 0.14312314535632009          /**< ... DRIFT_LEAK - LEAK^DRIFT_SAMPLES [-] */
+#define HYDROSMC_DRIFT_FLOOR 2.5652758652345041e-05       /**< ... noise floor [m] */
+#define HYDROSMC_LAG_WITHIN 0.0069980188545431428         /**< ... lag error's weight steps in a block [-] */
+#define HYDROSMC_LAG_BOUNDARY 0.22167286464432576         /**< ... and between blocks [-] */
+#define HYDROSMC_EDGE_SCALE 1.0                           /**< ... max(1, alpha) [-] */
+#define HYDROSMC_DRIFT_BOUND_MAX 4.226798940837833        /**< ... largest threshold from valid memory [m] */
 #define HYDROSMC_SPOOL_A11 0.9007554072421563             /**< spool model (s, s') update [-] */
 #define HYDROSMC_SPOOL_A12 0.00068837079197967672         /**< [s] */
 #define HYDROSMC_SPOOL_A21 (-173.92505339146194)          /**< [1/s] */
@@ -280,6 +288,14 @@ typedef struct {
   hydrosmc_real flow_sum_B;     /**< mass balance B: flow part, leaky sum [m] */
   hydrosmc_real compression_A;  /**< mass balance A: compression part, leaky sum [m] */
   hydrosmc_real compression_B;  /**< mass balance B: compression part, leaky sum [m] */
+  uint32_t drift_count;         /**< chamber-sum balance: monitor samples in this block */
+  hydrosmc_real drift_abs;      /**< ... |f_A| + |f_B| summed over this block [m] */
+  hydrosmc_real drift_r;        /**< ... long sum of e_A + alpha e_B less the short sums' part [m] */
+  hydrosmc_real drift_f;        /**< ... the same of f_A + alpha f_B [m] */
+  hydrosmc_real drift_c_A;      /**< ... the same of c_A [m] */
+  hydrosmc_real drift_c_B;      /**< ... the same of c_B [m] */
+  hydrosmc_real drift_edge;     /**< ... long sum of |f_A| + alpha |f_B| [m] */
+  hydrosmc_real drift_flow;     /**< ... long sum of f_A + alpha f_B at the blocks' ends [m] */
 } hydrosmc_controller;
 
 #define HYDROSMC_INITIALIZED 0x48534D43u  /* "HSMC" */
