@@ -185,8 +185,10 @@ def build_replay(source_dir: Path, board: Board | None, build_root: Path,
     replay_text = render_replay(manifest)
     link = (*cpu, "--specs=rdimon.specs", "-nostartfiles", "-T", str(FILES / "mps2.ld"),
             "-Wl,--gc-sections") if board is not None else ()
+    # the headers too: a header-only change (a macro of hydrosmc.h) is another build
     digest = content_digest(
         [*((u.source.name, u.source.read_bytes()) for u in units),
+         *((h.name, h.read_bytes()) for h in sorted(source_dir.glob("*.h"))),
          ("replay.c", replay_text.encode()),
          *((p.name, p.read_bytes()) for p in sorted(FILES.iterdir()))],
         (*(f for u in units for f in u.flags), *target, *link), compiler)

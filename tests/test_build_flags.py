@@ -68,3 +68,16 @@ def test_without_the_pragma_the_compiler_fuses(tmp_path):
                         encoding="utf-8")
     build = tgt.build_replay(folder, None, tmp_path, (*RISKY_FLAGS, *HASWELL))
     assert tgt.fused_operations(build.objects, None) > 0
+
+
+def test_a_header_only_change_is_another_replay_build(tmp_path):
+    """The replay build's folder is named by a digest of the headers too: a
+    changed macro of hydrosmc.h (a bound, a size) must not reuse the build of
+    the old one (it once did, and make target measured a stale program)."""
+    folder = tmp_path / "src"
+    shutil.copytree(default_out_dir("float"), folder)
+    before = tgt.build_replay(folder, None, tmp_path / "builds")
+    header = folder / "hydrosmc.h"
+    header.write_text(header.read_text(encoding="utf-8") + "/* changed */\n", encoding="utf-8")
+    after = tgt.build_replay(folder, None, tmp_path / "builds")
+    assert after.executable.parent != before.executable.parent

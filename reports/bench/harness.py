@@ -73,6 +73,7 @@ def build_harness(controller_dir: Path, precision: str, build_root: Path,
     extra = [*loop.truth_objects, loop.call_object, loop.loop_object] if loop else []
     digest = content_digest(
         [*((u.source.name, u.source.read_bytes()) for u in units),
+         *((h.name, h.read_bytes()) for h in sorted(controller_dir.glob("*.h"))),
          (HARNESS_SOURCE.name, HARNESS_SOURCE.read_bytes()), (LOOP_HEADER, header.encode()),
          *((str(path), b"") for path in extra)],
         (*harness_flags, *(flag for u in units for flag in u.flags)))
