@@ -240,8 +240,6 @@ def check_codegen_inputs(params: Params, gain_names, default_gains,
     if not (math.isfinite(tau) and tau > 0):
         raise InconsistentParameters(f"{where}: sampling.sample_time must be positive and "
                                      f"finite, got {tau!r}")
-    if precision is not None:
-        check_representable(params, precision, gain_names, default_gains)
     nyquist_rad = math.pi / tau
     if params.observer_load_bandwidth >= nyquist_rad:
         raise InconsistentParameters(
@@ -249,6 +247,10 @@ def check_codegen_inputs(params: Params, gain_names, default_gains,
             f"{params.observer_load_bandwidth / (2 * math.pi)!r}"
             f" must be below the Nyquist frequency 1/(2 sampling.sample_time) = "
             f"{0.5 / tau!r} Hz: the observer gains are derived from it (L of (37))")
+    # after the sample-time checks: the representability check derives the monitor's
+    # limits from tau (a tau past Nyquist divides by zero in the drift window)
+    if precision is not None:
+        check_representable(params, precision, gain_names, default_gains)
     if params.supply_pressure > params.pressure_sensor_max:
         raise InconsistentParameters(
             f"{where}: supply.supply_pressure_bar = {params.supply_pressure / 1e5!r} exceeds "
