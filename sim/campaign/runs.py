@@ -33,6 +33,7 @@ from ..experiments import loop_inputs, resolve_spec
 from ..metrics import all_finite, run_metrics
 from ..plant import TruthParams, build_truth_plant
 from ..setup import Setup, make_setup
+from .sample_time import setup_for_sample_time
 from .spec import BOUNDED_METRICS, PARAMETERS, CampaignError, CampaignSpec, split_variant
 
 LOG = logging.getLogger(__name__)
@@ -59,23 +60,40 @@ class Context:
     setup: Setup
     experiment: ExperimentSpec
     loops: dict = field(default_factory=dict)
+    #: tau [s] -> the setup at that sample time (sim.campaign.sample_time), built once
+    setups: dict = field(default_factory=dict)
+
+    def setup_for(self, values: dict) -> Setup:
+        """The setup of a run: the campaign's, or its copy at the run's ``sample_time_s``."""
+        tau = values.get("sample_time_s")
+        if tau is None or tau == self.setup.params.sample_time:
+            return self.setup
+        if tau not in self.setups:
+            self.setups[tau] = setup_for_sample_time(self.setup, tau)
+        return self.setups[tau]
 
     def loop(self, law: str, truth: TruthParams | None = None,
-             precision: str = "double") -> CLoop:
+             precision: str = "double", setup: Setup | None = None) -> CLoop:
         """The C loop of ``law`` in ``precision`` for ``truth``'s structure (default the setup's).
 
         A load cylinder of another time constant is another structure, and the
         float build of the controller another library: each is built once per
-        process (sim.c_loop.CLoop.check_structure).
+        process (sim.c_loop.CLoop.check_structure). So is another sample time
+        (``setup``, from :meth:`setup_for`; its C is generated in double only).
         """
-        lag = self.setup.truth.load_time_constant if truth is None else truth.load_time_constant
-        key = (law, lag, precision)
+        setup = self.setup if setup is None else setup
+        lag = setup.truth.load_time_constant if truth is None else truth.load_time_constant
+        key = (law, lag, precision, setup.params.sample_time)
         if key not in self.loops:
-            if lag == self.setup.truth.load_time_constant and precision == "double":
-                self.loops[key] = self.setup._loop(law)
+            if lag == setup.truth.load_time_constant and precision == "double":
+                self.loops[key] = setup._loop(law)
             else:
-                plant = build_truth_plant(self.setup.truth.with_overrides(load_time_constant=lag))
-                self.loops[key] = CLoop.build(plant, self.c_source(precision), function=law)
+                if setup is not self.setup and precision != "double":
+                    raise ValueError(f"the {precision} build runs at the campaign's own sample "
+                                     f"time only, not at {setup.params.sample_time!r} s")
+                plant = build_truth_plant(setup.truth.with_overrides(load_time_constant=lag))
+                source = self.c_source(precision) if setup is self.setup else setup.c_source
+                self.loops[key] = CLoop.build(plant, source, function=law)
         return self.loops[key]
 
     def c_source(self, precision: str):
@@ -100,15 +118,25 @@ def context(job: Job) -> Context:
                 experiment = resolve_spec(setup, name, "load")
         except KeyError as exc:
             raise CampaignError(f"{job.spec.source}: experiment: {exc.args[0]}") from None
-        ctx = Context(setup, experiment)
+        _CONTEXTS[key] = Context(setup, experiment)
+    ctx = _CONTEXTS[key]
+    taus = [*job.spec.grid.get("sample_time_s", ()), *(
+        [job.spec.fixed["sample_time_s"]] if "sample_time_s" in job.spec.fixed else [])]
+    for tau in [None, *taus]:          # every sample time's C before any run (and fork)
+        values = {} if tau is None else {"sample_time_s": tau}
+        try:
+            tau_setup = ctx.setup_for(values)
+        except ValueError as exc:      # ParameterError, InconsistentParameters
+            raise CampaignError(f"{job.spec.source}: sample_time_s = {tau!r}: "
+                                f"{' '.join(str(exc).split())}") from None
         for name in job.spec.variants:
             variant, precision = split_variant(name)
             try:
-                ctx.loop(variant_law(variant), precision=precision)
-            except StaleCodeError as exc:
-                raise CampaignError(f"{job.spec.source}: variants: {name!r}: {exc}") from None
-        _CONTEXTS[key] = ctx
-    return _CONTEXTS[key]
+                ctx.loop(variant_law(variant), precision=precision, setup=tau_setup)
+            except (StaleCodeError, ValueError) as exc:
+                raise CampaignError(f"{job.spec.source}: variants: {name!r}: "
+                                    f"{' '.join(str(exc).split())}") from None
+    return ctx
 
 
 def run_index(spec: CampaignSpec, run: int) -> tuple[int, int, int]:
@@ -182,10 +210,11 @@ def run_one(job: Job, run: int) -> dict:
     """Run ``run`` of ``job``: a flat row (parameters, metrics, run_id, error, ...)."""
     spec = job.spec
     ctx = context(job)
-    setup, experiment = ctx.setup, ctx.experiment
+    experiment = ctx.experiment
     sample, grid, variant_index = run_index(spec, run)
     variant = spec.variants[variant_index]
     values, rng = sample_parameters(spec, sample, grid)
+    setup = ctx.setup_for(values)
     row: dict = {"run_id": run, "sample": sample, "grid_point": grid, "variant": variant,
                  **{name: values.get(name, math.nan) for name in spec.parameter_names}}
     started = time.perf_counter()
@@ -195,13 +224,14 @@ def run_one(job: Job, run: int) -> dict:
     try:
         truth = _truth(setup, values)
         law, gains, modes = _gains_and_modes(setup, variant, values)
-        loop = ctx.loop(law, truth, split_variant(variant)[1])
+        loop = ctx.loop(law, truth, split_variant(variant)[1], setup)
         truth = loop.check_structure(truth)
         substeps = int(truth.substeps or 0)
         inputs = loop_inputs(setup, experiment, gains, modes)
         n = len(inputs.time)
         rms = np.array([truth.position_noise_volt, truth.pressure_noise_volt,
                         truth.pressure_noise_volt])
+        rms[0] *= values.get("position_noise_factor", 1.0)
         noise = rng.standard_normal((n, 3)) * rms
         design = truth.design
         noise[:, 0] += values.get("position_offset_m", 0.0) * (
