@@ -188,3 +188,20 @@ def test_the_ratio_map_pairs_the_runs_of_one_sample_and_grid_point(tmp_path):
     assert [r["ratio"] for r in ratios] == [1.0, 2.0, 3.0, 4.0]     # the median drops the outlier
     assert all(r["pairs"] == 3 and r["variant"] == "super-twisting" for r in ratios)
     assert plot_variant_ratio(spec, data, tmp_path / "ratio.png").is_file()
+
+
+def test_a_float_variant_runs_at_another_sample_time_on_its_own_float_build(tmp_path):
+    """``proposed@float`` on a 2 ms grid point: the tau's parameter file is
+    generated in float too (its own folder), the loop runs that build, and the
+    row is not the double one's."""
+    spec = parse_campaign({"experiment": "sine-squared", "runs": 1, "seed": 3,
+                           "variants": ["proposed", "proposed@float"],
+                           "grid": {"sample_time_s": [0.002]}}, "tauf.toml")
+    table = run_campaign(spec, tmp_path / "out", workers=1).store.read().to_pylist()
+    assert [r["variant"] for r in table] == ["proposed", "proposed@float"]
+    assert all(not r["error"] for r in table)
+    assert table[0]["rms_error_m"] != table[1]["rms_error_m"]
+    ctx = context(Job(spec))
+    loop = ctx.loop("controller_step", precision="float", setup=ctx.setups[0.002])
+    assert loop.build_info.precision == "float"
+    assert loop.build_info.controller_dir.name == "float"

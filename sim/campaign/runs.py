@@ -33,7 +33,7 @@ from ..experiments import loop_inputs, resolve_spec
 from ..metrics import all_finite, run_metrics
 from ..plant import TruthParams, build_truth_plant
 from ..setup import Setup, make_setup
-from .sample_time import setup_for_sample_time
+from .sample_time import controller_for, setup_for_sample_time
 from .spec import BOUNDED_METRICS, PARAMETERS, CampaignError, CampaignSpec, split_variant
 
 LOG = logging.getLogger(__name__)
@@ -79,7 +79,7 @@ class Context:
         A load cylinder of another time constant is another structure, and the
         float build of the controller another library: each is built once per
         process (sim.c_loop.CLoop.check_structure). So is another sample time
-        (``setup``, from :meth:`setup_for`; its C is generated in double only).
+        (``setup``, from :meth:`setup_for`; its float C is generated on first use).
         """
         setup = self.setup if setup is None else setup
         lag = setup.truth.load_time_constant if truth is None else truth.load_time_constant
@@ -88,11 +88,15 @@ class Context:
             if lag == setup.truth.load_time_constant and precision == "double":
                 self.loops[key] = setup._loop(law)
             else:
-                if setup is not self.setup and precision != "double":
-                    raise ValueError(f"the {precision} build runs at the campaign's own sample "
-                                     f"time only, not at {setup.params.sample_time!r} s")
                 plant = build_truth_plant(setup.truth.with_overrides(load_time_constant=lag))
-                source = self.c_source(precision) if setup is self.setup else setup.c_source
+                if setup is self.setup:
+                    source = self.c_source(precision)
+                elif precision == "double":
+                    source = setup.c_source
+                else:                       # the tau's parameter file, generated in float
+                    if setup.params_path is None:
+                        raise ValueError("a sample-time setup has a parameter file")
+                    source = controller_for(setup.params_path, precision=precision)
                 self.loops[key] = CLoop.build(plant, source, function=law)
         return self.loops[key]
 

@@ -12,7 +12,8 @@ Dask worker) finds them built:
   depends on tau follows its rule for that tau because the design derives
   them from this file (design/gain_rules.py: k_0 = 1/(2T) with T = spool lag
   + tau/2, (R1); kp, kv, c_a, L and the STA's constants from it);
-* ``build/campaign_tau/c-<sha>/double``: the controller project generated from
+* ``build/campaign_tau/c-<sha>/double`` (and ``.../float`` for a float
+  variant, :func:`controller_for`): the controller project generated from
   it (``codegen.project.render_project``, the same check
   ``codegen.safety.check_codegen_inputs`` as ``hydrosmc codegen``: a tau the
   design refuses, e.g. an observer load bandwidth above Nyquist, fails the
@@ -74,21 +75,21 @@ def params_file_for(params_path: Path, sample_time: float, root: Path = CACHE_RO
     return path
 
 
-def controller_for(params_path: Path, root: Path = CACHE_ROOT) -> Path:
-    """The double controller project of ``params_path``, generated once: its folder.
+def controller_for(params_path: Path, root: Path = CACHE_ROOT, precision: str = "double") -> Path:
+    """The controller project of ``params_path`` in ``precision``, generated once: its folder.
 
     Rendered through the cache the staleness check (``cbuild.binding.ensure_fresh``)
     uses, so a process renders each tau once. The folder is named by the
     rendered manifest (it hashes every file): a changed design or generator
     gets a new folder instead of a stale one.
     """
-    files = _rendered("double", str(params_path), sha256_file(params_path))
+    files = _rendered(precision, str(params_path), sha256_file(params_path))
     digest = hashlib.sha256(files[MANIFEST_NAME]).hexdigest()[:16]
 
     def populate(scratch: Path) -> None:
-        write_tree_atomically(files, scratch / "double")
+        write_tree_atomically(files, scratch / precision)
 
-    return build_once(Path(root) / f"c-{digest}", populate) / "double"
+    return build_once(Path(root) / f"c-{digest}", populate) / precision
 
 
 def setup_for_sample_time(base: Setup, sample_time: float, root: Path = CACHE_ROOT) -> Setup:
