@@ -12,6 +12,7 @@ import pytest
 
 from cbuild.binding import GeneratedLibrary, load_library
 from design import Design, Params, build_design, load_params
+from sim.plant import TruthParams, load_truth_params
 from support.codegen import PRECISIONS
 
 
@@ -25,6 +26,12 @@ def params() -> Params:
 def design(params: Params) -> Design:
     """``build_design(params)`` for the paper's parameters."""
     return build_design(params)
+
+
+@pytest.fixture(scope="session")
+def truth(params: Params) -> TruthParams:
+    """The shipped truth file (``sim/plant/truth_plant.toml``) read against ``params``."""
+    return load_truth_params(design=params)
 
 
 #: Largest piston speed of the test envelope [m/s]: beyond the valve's no-load speed.

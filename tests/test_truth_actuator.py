@@ -16,13 +16,7 @@ from sim.plant import (
     build_actuated_step,
     build_truth_plant,
     equilibrium_state,
-    load_truth_params,
 )
-
-
-@pytest.fixture(scope="module")
-def truth(params):
-    return load_truth_params(design=params)
 
 
 @pytest.fixture(scope="module")

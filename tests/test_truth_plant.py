@@ -49,11 +49,6 @@ from sim.plant.stiffness import (
 
 
 @pytest.fixture(scope="module")
-def truth(params):
-    return load_truth_params(design=params)
-
-
-@pytest.fixture(scope="module")
 def plant(truth):
     return build_truth_plant(truth)
 
