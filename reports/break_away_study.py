@@ -5,7 +5,7 @@ experiment 1 closed loop once per friction factor (the default controller,
 symbolic), then replays its valve command and load reference open loop
 with RK4 at the substeps the plant picks and ``span`` more and fewer, and
 with CVODES (BDF, rtol 1e-10), and logs per substep count ``h |lambda_max|``,
-``h |lambda_stick|`` and the largest position and pressure differences.
+``h * stick_rate`` and the largest position and pressure differences.
 This is how ``sim.plant.stiffness.STICK_STEP_EIGENVALUE`` was chosen
 (docs/simulator.md, "Integration"); tests/test_truth_plant.py holds the bound
 at the chosen substeps.
@@ -23,7 +23,7 @@ from sim.closed_loop import run_closed_loop
 from sim.controllers import SymbolicController
 from sim.experiments import Setup, experiment_spec, loop_inputs
 from sim.plant import N_TRUTH, build_truth_plant, cvodes_step_function, load_truth_params
-from sim.plant.stiffness import stick_mode, stiffest_mode
+from sim.plant.stiffness import stick_rate, stiffest_mode
 
 LOG = logging.getLogger(__name__)
 
@@ -52,7 +52,7 @@ def study(friction_factor: float, span: int) -> list[dict]:
     log = run_closed_loop(plant, setup.controller, inputs)
     u, f_ref, x0 = log.u_applied, log.load_reference, inputs.x0
     reference = replay(cvodes_step_function(plant), x0, u, f_ref)
-    stiffest, stick = stiffest_mode(truth).magnitude, stick_mode(truth)
+    stiffest, stick = stiffest_mode(truth).magnitude, stick_rate(truth)
     rows = []
     chosen = int(plant.truth.substeps or 0)      # resolved by build_truth_plant
     for substeps in range(max(1, chosen - span), chosen + span + 1):
@@ -61,7 +61,7 @@ def study(friction_factor: float, span: int) -> list[dict]:
         h = plant.truth.sample_time / substeps
         rows.append({"friction_factor": friction_factor, "substeps": substeps,
                      "chosen": substeps == chosen, "h_lambda_max": h * stiffest,
-                     "h_lambda_stick": h * stick,
+                     "h_stick_rate": h * stick,
                      "position_error_m": float(np.abs(states[:, 0] - reference[:, 0]).max()),
                      "pressure_error_pa": float(np.abs(states[:, 2:4]
                                                        - reference[:, 2:4]).max())})
@@ -78,10 +78,10 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     for factor in args.friction:
         for row in study(factor, args.span):
-            LOG.info("friction x%.2g substeps %2d%s h|lambda_max| %.3f h|lambda_stick| %.3f: "
+            LOG.info("friction x%.2g substeps %2d%s h|lambda_max| %.3f h*stick_rate %.3f: "
                      "%.3g m, %.3g Pa", row["friction_factor"], row["substeps"],
                      " (chosen)" if row["chosen"] else "", row["h_lambda_max"],
-                     row["h_lambda_stick"], row["position_error_m"], row["pressure_error_pa"])
+                     row["h_stick_rate"], row["position_error_m"], row["pressure_error_pa"])
     return 0
 
 

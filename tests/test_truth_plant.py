@@ -42,7 +42,6 @@ from sim.plant.stiffness import (
     check_substeps,
     most_substeps,
     required_substeps,
-    stick_mode,
     stick_rate,
     stiffest_mode,
 )
@@ -221,7 +220,7 @@ def test_the_plant_picks_its_substeps_from_its_stiffest_mode(truth, changes):
     also stable), and one substep fewer would break one of them."""
     changed = truth.with_overrides(**changes)
     built = build_truth_plant(changed).truth
-    mode, stick = stiffest_mode(changed), stick_mode(changed)
+    mode, stick = stiffest_mode(changed), stick_rate(changed)
     assert built.substep * mode.magnitude <= ACCURATE_STEP_EIGENVALUE < MAX_STEP_EIGENVALUE
     assert built.substep * stick <= STICK_STEP_EIGENVALUE
     assert built.substeps == max(truth.min_substeps,
@@ -234,10 +233,10 @@ def test_the_plant_picks_its_substeps_from_its_stiffest_mode(truth, changes):
 
 
 def test_the_break_away_decides_the_substeps_from_about_1_1_times_the_friction(truth):
-    """The stick mode is the friction's: 1.05e4 1/s at the file's friction,
+    """The stick rate is the friction's: 1.06e4 1/s at the file's friction,
     proportional to it; the stiffest mode (a stop) keeps the shipped plant's 15."""
-    stick = {f: stick_mode(truth.with_overrides(friction_factor=f)) for f in (1.0, 2.0)}
-    assert 1.0e4 < stick[1.0] < 1.1e4   # (nu + F_s / v_eps) / m of the file: 1.05e4 1/s
+    stick = {f: stick_rate(truth.with_overrides(friction_factor=f)) for f in (1.0, 2.0)}
+    assert 1.0e4 < stick[1.0] < 1.1e4   # (nu + F_s / v_eps) / m of the file: 1.06e4 1/s
     assert stick[2.0] == pytest.approx(2 * stick[1.0], rel=0.01)
     assert build_truth_plant(truth).truth.substeps == 15
     assert build_truth_plant(truth.with_overrides(friction_factor=2.0)).truth.substeps == 29

@@ -75,12 +75,13 @@ RK4_ERROR_CONSTANT = 120.0
 #: 20.3 Pa) and below 1.2 with twice it (24 substeps: 6.3e-9 m, 17.6 Pa); RK4's
 #: error falls with (h |lambda|)^4 (docs/simulator.md, "Integration").
 ACCURATE_STEP_EIGENVALUE = 1.2
-#: h |lambda| allowed for the stick mode at mid-stroke (:func:`stick_mode`): the
-#: accuracy where the piston breaks away, which the stiffest mode (on a stop)
-#: does not see. Measured on experiment 1 (the default controller's valve command
-#: replayed open loop, RK4 against CVODES), the break-away error is one function
-#: of h |lambda_stick| at friction x1 and x2 (x1: 0.70 -> 9.4 Pa, 0.87 -> 22.6 Pa;
-#: x2: 0.73 -> 8.9 Pa, 0.84 -> 19.1 Pa), falling with its 4th power, and
+#: h * stick rate allowed for the RK4 substeps (:func:`stick_rate`, the stuck
+#: piston's fastest mode, 1.06e4 1/s on the bench): the accuracy where the piston
+#: breaks away, which the stiffest mode (on a stop) does not see. Measured on
+#: experiment 1 (the default controller's valve command replayed open loop, RK4
+#: against CVODES, ``python -m reports.break_away_study``), the break-away error
+#: is one function of h * stick rate at friction x1 and x2 (x1: 0.70 -> 9.4 Pa,
+#: 0.88 -> 22.6 Pa; x2: 0.73 -> 8.9 Pa, 0.84 -> 19.1 Pa), falling with its 4th power, and
 #: reaches the tests' 20 Pa near 0.85: 0.75 keeps it near 12 Pa.
 STICK_STEP_EIGENVALUE = 0.75
 #: stick-slide's stick steps: h * stick rate at most this (RK4 is stable to 2.785 and
@@ -155,29 +156,6 @@ def stiffest_mode(truth: TruthParams) -> StiffestMode:
     if best is None:
         raise ValueError("no corner states to search")
     return best
-
-
-def stick_state(truth: TruthParams) -> np.ndarray:
-    """(7,) the piston at rest at mid-stroke, valve closed, pressures split at supply."""
-    plant = truth.plant
-    # A_k (p_A - alpha p_B) = 0 with p_A + p_B = p_s (the centred valve's split)
-    p_b = plant.supply_pressure / (1 + plant.area_ratio)
-    return np.array([0.5 * plant.stroke, 0.0, plant.supply_pressure - p_b, p_b, 0.0, 0.0, 0.0])
-
-
-def stick_mode(truth: TruthParams) -> float:
-    """|lambda| [1/s] of the fastest mode of a piston sticking at mid-stroke.
-
-    The friction regularization at rest, ``(nu + F_s / v_eps) / m`` plus the
-    oil column's coupling: 1.05e4 1/s on the bench, twice that with twice its
-    friction, the oil column's 836 rad/s without friction. The accuracy of a
-    break-away depends on it (:data:`STICK_STEP_EIGENVALUE`).
-    """
-    x, u, f_ref = ca.SX.sym("x", N_TRUTH), ca.SX.sym("u"), ca.SX.sym("F_load_ref")
-    jacobian = ca.Function("truth_jacobian", [x, u, f_ref],
-                           [ca.jacobian(truth_rhs_expr(truth, x, u, f_ref), x)])
-    block = np.asarray(jacobian(stick_state(truth), 0.0, 0.0))
-    return float(np.abs(np.linalg.eigvals(block)).max())
 
 
 def stick_rate_of(viscous: float, coulomb: float, static_ratio: float,
@@ -299,10 +277,10 @@ def resolve_substeps(truth: TruthParams) -> TruthParams:
     """``truth`` with its substeps chosen from its stiffest mode, within the accuracy bound.
 
     ``max(min_substeps, required_substeps(..., ACCURATE_STEP_EIGENVALUE),
-    ceil(tau |lambda_stick| / STICK_STEP_EIGENVALUE))``: the stiffest mode
+    ceil(tau stick_rate / STICK_STEP_EIGENVALUE))``: the stiffest mode
     (more friction, a narrower stick band, stiffer stops) sets the step for
-    accuracy, which also keeps it stable (1.2 < 2), and the stick mode at
-    mid-stroke for the break-away (:func:`stick_mode`; it decides from about
+    accuracy, which also keeps it stable (1.2 < 2), and the stick rate for
+    the break-away (:func:`stick_rate`, closed form; it decides from about
     1.1 times the bench's friction on);
     ``integration.min_substeps`` is the floor for what the stiffest mode does
     not see (the oil column, ~1e3 rad/s, in a plant without friction). The
@@ -314,7 +292,7 @@ def resolve_substeps(truth: TruthParams) -> TruthParams:
         return truth
     mode = stiffest_mode(truth)             # once: a campaign resolves every run's plant
     accurate = required_substeps(truth, mode, limit=ACCURATE_STEP_EIGENVALUE)
-    break_away = math.ceil(truth.sample_time * stick_mode(truth) / STICK_STEP_EIGENVALUE)
+    break_away = math.ceil(truth.sample_time * stick_rate(truth) / STICK_STEP_EIGENVALUE)
     chosen = replace(truth, substeps=max(truth.min_substeps, accurate, break_away))
     # the floor of the file may still be too many (a count no build finishes)
     check_substeps(chosen, key="integration.min_substeps", mode=mode)
